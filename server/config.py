@@ -1,0 +1,237 @@
+"""One settings model holding every tunable of hexroad, with its default from the seed.
+
+Each field carries its unit and, where one applies, the seed's equation or section in its
+description; ``hexroad config table`` prints them as the reference table of docs/parameters.md.
+
+Sources, highest priority first: keyword arguments, environment variables
+(``HEXROAD_<SECTION>__<FIELD>``, e.g. ``HEXROAD_TACTILE__KP=0.4``), a TOML file
+(``Settings.load(path)`` or ``HEXROAD_CONFIG=path``), then the defaults below.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class ServoSettings(_Section):
+    """AX-12A servo model (anchors.md §3.2); used by the simulator and the hardware driver."""
+
+    stall_torque_nm: float = Field(1.5, gt=0, description="Stall torque at 12 V [N·m] (AX-12A e-manual)")
+    no_load_speed_rpm: float = Field(59.0, gt=0, description="No-load speed at 12 V [rpm] (AX-12A e-manual)")
+    ticks: int = Field(1024, description="Position resolution over the range [ticks] (10 bit)")
+    range_deg: float = Field(300.0, description="Position range [deg] (0.29 deg/tick)")
+    center_tick: int = Field(512, description="Tick of the joint's neutral angle [ticks]")
+    compliance_slope_ticks: float = Field(
+        32.0, gt=0, description="Error at which the servo's P controller gives full torque [ticks] (compliance slope, addr 28/29)"
+    )
+    compliance_margin_ticks: float = Field(
+        1.0, ge=0, description="Dead band around the goal with no torque [ticks] (compliance margin, addr 26/27)"
+    )
+    punch_fraction: float = Field(
+        0.02, ge=0, le=1, description="Minimum torque outside the margin, fraction of stall [-] (punch, addr 48)"
+    )
+    damping_nm_s: float = Field(0.02, ge=0, description="Viscous friction of the gearbox [N·m·s/rad] (sim)")
+    armature_kgm2: float = Field(0.0012, ge=0, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)")
+    frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
+
+
+class GaitSettings(_Section):
+    """Adaptive tripod gait (§2.2.2)."""
+
+    body_height_m: float = Field(0.075, gt=0, description="Body height h above the foothold plane [m] (Eq. 2.28)")
+    stance_radius_m: float = Field(
+        0.115, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
+    )
+    lift_height_m: float = Field(0.035, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
+    max_step_m: float = Field(0.045, gt=0, description="Largest body advance per half cycle [m]")
+    max_turn_deg: float = Field(12.0, gt=0, description="Largest body yaw per half cycle [deg]")
+    levelling_s: float = Field(0.40, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
+    lift_s: float = Field(0.15, gt=0, description="Duration of the leg lift [s] (phase UP)")
+    forward_s: float = Field(0.25, gt=0, description="Duration of the forward swing [s] (phase F)")
+    down_speed_m_s: float = Field(0.15, gt=0, description="Speed of laying a leg down until contact [m/s] (phase D)")
+    max_down_m: float = Field(0.06, gt=0, description="Deepest a leg reaches below its nominal foothold [m] (phase D)")
+    e_threshold_scale: float = Field(
+        1.0, gt=0, description="Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)"
+    )
+    e_threshold_ticks: float | None = Field(
+        None, description="Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
+    )
+    tick_hz: float = Field(50.0, gt=0, description="Gait control and servo-sample rate [Hz]")
+    stand_s: float = Field(1.5, ge=0, description="Standing time before walking, for e_threshold calibration [s]")
+    default_speed_m_s: float = Field(0.045, ge=0, description="Forward speed in autonomous modes [m/s]")
+
+
+class SimSettings(_Section):
+    """MuJoCo simulation of the robot and its world."""
+
+    timestep_s: float = Field(0.002, gt=0, description="Physics time step [s]")
+    seed: int = Field(0, description="Seed of every random draw in the simulator (terrain bumps, noise)")
+    hfield_cell_m: float = Field(0.02, gt=0, description="Terrain height-field resolution [m]")
+    position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
+    bus_read_hz: float = Field(
+        50.0, gt=0, description="Rate at which the simulated bus refreshes a servo's present position [Hz] (seed: ~20)"
+    )
+    shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
+
+
+class CameraSettings(_Section):
+    """Front camera (sim and USB)."""
+
+    width: int = Field(320, gt=0, description="Image width [px]")
+    height: int = Field(240, gt=0, description="Image height [px]")
+    fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
+    fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
+    pitch_deg: float = Field(25.0, description="Downward tilt of the optical axis [deg]")
+    timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
+
+
+class TerrainSettings(_Section):
+    """Gait-phase terrain features and SVM (§2.2.3, §4.2.1)."""
+
+    resample_hz: float = Field(100.0, gt=0, description="Resampling rate of the position errors [Hz] (§2.2.3)")
+    cycles_per_prediction: int = Field(3, ge=1, description="Gait cycles combined for one prediction (§4.2.2)")
+    svm_c: float = Field(10.0, gt=0, description="SVM regularisation C [-]")
+    svm_gamma: str = Field("scale", description="SVM RBF kernel gamma [-]")
+
+
+class TactileSettings(_Section):
+    """Tactile road following (§4.2.2, defaults from §5.2.1)."""
+
+    history: int = Field(10, ge=1, description="History length N [samples] (Eq. 4.3)")
+    eta: float = Field(2.0, gt=0, description="Ageing factor η [-] (Eq. 4.3)")
+    kp: float = Field(0.5, description="Proportional gain k_p [rad/s] (Eq. 4.3)")
+    w_off: float = Field(1.0, ge=0, description="Off-road weight W_off [-] (Eq. 4.4, 4.6)")
+    w_b: float = Field(0.5, ge=0, description="Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)")
+    n_off: int = Field(5, ge=0, description="Off-road count N_off [samples] (Eq. 4.6)")
+    n_b: int = Field(4, ge=0, description="Border count N_b [samples] (Eq. 4.6)")
+    turn_threshold_rad_s: float = Field(
+        0.15, ge=0, description="Action above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
+    )
+
+
+class VisionSettings(_Section):
+    """Road recognition, path search and steering (§4.3)."""
+
+
+class QualitySettings(_Section):
+    """Image quality (§4.4.1)."""
+
+
+class FusionSettings(_Section):
+    """Switching between the visual and tactile controllers (§4.4.2-4.4.3)."""
+
+
+class BusSettings(_Section):
+    """Dynamixel AX-12A bus on Protocol 1.0 (the real robot)."""
+
+    port: str | None = Field(None, description="Serial device of the servo bus; None = the simulator")
+    baud: int = Field(1_000_000, gt=0, description="Bus baud rate [bit/s]")
+
+
+class ServiceSettings(_Section):
+    """The running service (REST, dashboard, telemetry)."""
+
+    host: str = Field("127.0.0.1", description="Address every server binds to")
+    port: int = Field(8000, ge=0, le=65535, description="REST port")
+    dashboard_port: int = Field(8080, ge=0, le=65535, description="viser dashboard port")
+    rerun_port: int = Field(9876, ge=0, le=65535, description="rerun gRPC port (web viewer on rerun_port + 1)")
+    world: str = Field("park-curved", description="World the simulated robot starts in")
+
+
+class Settings(BaseSettings):
+    """Every parameter of hexroad, by section."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="HEXROAD_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
+    )
+
+    servo: ServoSettings = ServoSettings()
+    gait: GaitSettings = GaitSettings()
+    sim: SimSettings = SimSettings()
+    camera: CameraSettings = CameraSettings()
+    terrain: TerrainSettings = TerrainSettings()
+    tactile: TactileSettings = TactileSettings()
+    vision: VisionSettings = VisionSettings()
+    quality: QualitySettings = QualitySettings()
+    fusion: FusionSettings = FusionSettings()
+    bus: BusSettings = BusSettings()
+    service: ServiceSettings = ServiceSettings()
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        path = os.environ.get("HEXROAD_CONFIG")
+        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
+        if path:
+            sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
+        return tuple(sources)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **overrides: Any) -> "Settings":
+        """Settings from a TOML file (if given), the environment and ``overrides``.
+
+        Raises ConfigError naming the file and the field when the file is malformed.
+        """
+        if path is None:
+            return _validated(lambda: cls(**overrides), "environment")
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as e:
+            raise ConfigError(f"{path}: cannot read settings file: {e.strerror}") from None
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{path}: malformed TOML: {e}") from None
+        merged = _deep_merge(data, overrides)
+        return _validated(lambda: cls(**merged), str(path))
+
+
+class ConfigError(ValueError):
+    """A settings file or value that cannot be used; the message names file and field."""
+
+
+def _validated(make: Any, where: str) -> Settings:
+    try:
+        return make()
+    except ValidationError as e:
+        err = e.errors()[0]
+        field = ".".join(str(p) for p in err["loc"])
+        raise ConfigError(f"{where}: {field}: {err['msg']}") from None
+
+
+def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def parameter_table() -> str:
+    """The reference table of every parameter (markdown): section, name, default, description."""
+    rows = ["| parameter | default | meaning [unit] (equation) |", "|---|---|---|"]
+    for sname, sfield in Settings.model_fields.items():
+        section = sfield.annotation
+        for fname, f in section.model_fields.items():  # type: ignore[union-attr]
+            default = f.default
+            rows.append(f"| `{sname}.{fname}` | `{default!r}` | {f.description or ''} |")
+    return "\n".join(rows) + "\n"
