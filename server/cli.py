@@ -15,7 +15,6 @@ import sys
 
 COMMAND_MODULES = [
     "server.commands.config_cmd",
-    "server.commands.sim_cmd",
 ]
 
 
