@@ -141,6 +141,47 @@ class BusSettings(_Section):
 
     port: str | None = Field(None, description="Serial device of the servo bus; None = the simulator")
     baud: int = Field(1_000_000, gt=0, description="Bus baud rate [bit/s]")
+    servo_ids: tuple[int, ...] = Field(
+        (1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12),
+        min_length=18, max_length=18,
+        description="Servo ID of each joint in gait order LF, LM, LR, RF, RM, RR x coxa, femur, tibia [-] (standard PhantomX IDs)",
+    )
+    timeout_s: float = Field(
+        0.006, gt=0, description="Wait for a status packet beyond its wire time [s] (a missing servo costs this x (1 + retries))"
+    )
+    retries: int = Field(2, ge=0, le=10, description="Repeats of a read after no answer or a corrupt status packet [-]")
+    return_delay_us: int = Field(
+        0, ge=0, le=508, description="Return Delay Time written to each servo (addr 5, 2 µs units; factory 500) [µs]"
+    )
+    status_return_level: int = Field(
+        1, ge=0, le=2, description="Status Return Level written to each servo (addr 16): 1 = answer only PING and READ [-]"
+    )
+    configure_servos: bool = Field(
+        True, description="At start, write return delay and status return level to the servos whose EEPROM differs"
+    )
+    latency_timer_ms: int = Field(
+        1, ge=0, description="FTDI latency timer expected in /sys/bus/usb-serial/devices/<tty>/latency_timer [ms]; more is warned about"
+    )
+    status_every: int = Field(
+        10, ge=1, description="Every n-th read also reads voltage and temperature of one servo, round robin [reads]"
+    )
+    fault_after_misses: int = Field(
+        2, ge=1, description="Unanswered reads in a row (each after its retries) before a servo is faulted [-]"
+    )
+    probe_interval_s: float = Field(
+        1.0, gt=0, description="A faulted, silent servo is asked again only this often, without retries [s]"
+    )
+    torque_off_legs: int = Field(
+        2, ge=1, le=6, description="Legs with a faulted servo at which the safe action is torque off instead of stand [legs]"
+    )
+    neutral_ticks: tuple[int, ...] = Field(
+        (512,) * 18, min_length=18, max_length=18,
+        description="Raw servo tick at each joint's neutral angle, gait joint order [ticks] (hexroad servo calibrate)",
+    )
+    direction: tuple[int, ...] = Field(
+        (1,) * 18, min_length=18, max_length=18,
+        description="+1 or -1 per joint: sign from gait ticks to servo ticks, gait joint order [-] (hexroad servo calibrate)",
+    )
 
 
 class ServiceSettings(_Section):
