@@ -5,11 +5,12 @@ A sub-terrain label names what the robot walks on, as recorded in a dataset:
 * ``"asphalt"`` — one terrain under all six legs;
 * ``"<left>-<right>"`` — a border, ``<left>`` under the left legs (LF, LM, LR) and ``<right>``
   under the right legs, e.g. ``"asphalt-grass"``: asphalt left, grass right. Terrain names
-  therefore must not contain ``-`` (use ``_``: ``"gravel_road"``).
+  therefore must not contain ``-`` (use ``_``: ``"wet_asphalt"``).
 
 Which terrains are *road* is a property of the world (asphalt in the park, wood in the lab, the
-gravel road of the gravel world), so the map is data: a :class:`ClassMap` holds the set of road
-terrains plus explicit per-label overrides, and is stored inside the trained model. The rule
+asphalt road of the gravel world, whose road-coloured gravel verge is not road), so the map is
+data: a :class:`ClassMap` holds the set of road terrains plus explicit per-label overrides, and
+is stored inside the trained model. The rule
 (§4.2.1, Fig. 5.2, Fig. 5.3):
 
 =================  ==================  ==============
@@ -41,8 +42,9 @@ class TerrainClass(StrEnum):
 #: Eq. 4.1, in this order everywhere (reports, confusion matrices, JSON).
 GENERIC_CLASSES: tuple[str, ...] = tuple(c.value for c in TerrainClass)
 
-#: Road terrains of the shipped worlds: park asphalt, lab wood, the gravel world's road.
-DEFAULT_ROAD_TERRAINS: frozenset[str] = frozenset({"asphalt", "wood", "gravel_road"})
+#: Road terrains of the shipped worlds (server/robot/sim/worlds): asphalt in the parks (also in
+#: park-gravel, whose grey gravel verge is off road), wood in the lab (Fig. 5.2).
+DEFAULT_ROAD_TERRAINS: frozenset[str] = frozenset({"asphalt", "wood"})
 
 
 class ClassMapError(ValueError):

@@ -19,7 +19,7 @@ TERRAINS: dict[str, tuple[float, float]] = {
     "grass": (6.0, 1.2),
     "dirt": (2.5, 0.8),
     "pillows": (10.0, 1.0),
-    "gravel_road": (1.0, 1.6),
+    "gravel": (4.0, 1.6),
 }
 _PHASE_S = (0.40, 0.15, 0.25, 0.20)  # BL, UP, F, D (Fig. 2.6 order), repeated for triple B
 
