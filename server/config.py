@@ -133,7 +133,26 @@ class QualitySettings(_Section):
 
 
 class FusionSettings(_Section):
-    """Switching between the visual and tactile controllers (§4.4.2-4.4.3)."""
+    """Switching between the visual and tactile controllers (§4.4.2-4.4.3); see control/fusion.py."""
+
+    quality_low: float = Field(
+        0.3, ge=0, le=1, description="Image quality below which vision is disabled [-] (Eq. 4.17, §4.4.1 hysteresis low)"
+    )
+    quality_high: float = Field(
+        0.5, ge=0, le=1, description="Image quality above which vision may steer again, with terrain On [-] (§4.4.1, 4.4.3)"
+    )
+    variance_threshold: float = Field(
+        0.3, ge=0, description="σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)"
+    )
+    changes_threshold: int = Field(
+        4, ge=1, description="Terrain changes n_CH in the history must be below this [changes] (§4.4.2)"
+    )
+    action_threshold_rad_s: float = Field(
+        0.15, ge=0, description="Tactile action |θ̇| must reach this for the terrain criterion [rad/s] (Eq. 4.3, §4.4.2)"
+    )
+    confirm_cycles: int = Field(
+        2, ge=1, description="Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)"
+    )
 
 
 class BusSettings(_Section):

@@ -1,0 +1,164 @@
+"""Fusion of the visual and tactile controllers: a two-state switch (§4.4.1-4.4.3, Fig. 4.5).
+
+Exactly one controller steers. The switch starts in ``visual`` and
+
+* visual → tactile when **either** criterion asks to disable vision:
+
+  1. image quality (Eq. 4.17) below the low hysteresis threshold: ``q < quality_low`` (§4.4.1);
+  2. the terrain criterion (§4.4.2): the newest terrain is not On, σ²_TC (Eq. 4.18) < its
+     threshold, n_CH < its threshold, and the tactile action is large enough,
+     ``|θ̇_tactile| >= action_threshold_rad_s``; and (hexroad's addition, see below) the last
+     ``confirm_cycles`` predictions are all not On;
+
+* tactile → visual only when the image quality is above the high threshold **and** the terrain is
+  On: ``q > quality_high and T_1 == On`` (§4.4.3; in Fig. 5.13 vision returns "not at the moment
+  the image quality raised, but rather until the On terrain has been reported").
+
+The thresholds are the seed's, with values the seed does not give chosen here:
+
+* quality 0.3 / 0.5: Fig. 4.4 rates an acceptable image 0.71 and a dark one 0.22;
+* σ²_TC < 0.3: a history whose contributions w_i s_i share one sign has σ²_TC <= W_off²/4 = 0.25
+  (half Off, half On), so every consistent history passes, while histories mixing strong
+  contributions of opposite signs (an Off steered left next to an Off steered right, the
+  seed's "radical impact") reach up to W_off² = 1 and are refused;
+* n_CH < 4: one excursion to a border and back (On → Off_right → On) makes 2 changes, a second
+  one within the history 4: frequent altering between terrains is refused;
+* |θ̇| >= 0.15 rad/s (= the alternation threshold of §4.2.3): one border sample alone gives
+  k_p W_b / η = 0.125 and is not enough;
+* ``confirm_cycles`` = 2: a single Off sample gives k_p W_off / η = 0.25 rad/s with σ²_TC and
+  n_CH indistinguishable from the first sample of a real excursion, so no criterion of the seed
+  can tell a lone misclassified cycle (the seed's §5.4 lab run, "two misclassified samples …
+  filtered") from a real one at that moment; requiring two non-On predictions in a row does, at the
+  cost of one gait cycle of delay. ``confirm_cycles = 1`` gives the seed's criteria alone.
+
+Call :meth:`FusionSwitch.update` whenever the quality or the terrain changes (camera rate or
+gait-cycle rate; the switch has no notion of time), with anything that has the
+:class:`TerrainIndicators` members — a ``control.tactile.TactileController``.
+
+Runtime recipe, per gait cycle::
+
+    cmd = scheduler.next(visual_turn if switch.active is VISUAL else tactile.action)  # §4.2.3
+    ... walk the cycle with cmd.turn_rad_s ...
+    if cmd.classify: window.push(cycle_features(cycle))
+    tactile.update(model.predict_one(window.combined()) if cmd.classify and window.ready else None)
+    decision = switch.update(quality, tactile)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Protocol
+
+from perception.terrain.classes import TerrainClass
+
+
+class ActiveController(StrEnum):
+    VISUAL = "visual"
+    TACTILE = "tactile"
+
+
+class TerrainIndicators(Protocol):
+    """What the switch reads from the tactile side (control.tactile.TactileController has it)."""
+
+    @property
+    def terrain(self) -> TerrainClass: ...
+
+    @property
+    def action(self) -> float: ...
+
+    def variance(self) -> float: ...
+
+    def n_changes(self) -> int: ...
+
+    def non_on_run(self) -> int: ...
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Switch thresholds (names as in server.config.FusionSettings)."""
+
+    quality_low: float = 0.3  # [-] q below this: vision off (§4.4.1)
+    quality_high: float = 0.5  # [-] q above this (and On): vision back (§4.4.1, 4.4.3)
+    variance_threshold: float = 0.3  # [-] σ²_TC must be below (Eq. 4.18)
+    changes_threshold: int = 4  # [changes] n_CH must be below (§4.4.2)
+    action_threshold_rad_s: float = 0.15  # [rad/s] |θ̇_tactile| must reach (§4.4.2)
+    confirm_cycles: int = 2  # [cycles] newest non-On predictions in a row (hexroad, see above)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.quality_low <= self.quality_high <= 1:
+            raise ValueError(
+                f"fusion: need 0 <= quality_low <= quality_high <= 1, got {self.quality_low}, {self.quality_high}"
+            )
+        if self.confirm_cycles < 1:
+            raise ValueError("fusion: confirm_cycles must be >= 1")
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> "FusionParams":
+        """From ``Settings().fusion.model_dump()`` (unknown keys ignored)."""
+        names = cls.__dataclass_fields__.keys()
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+
+@dataclass(frozen=True)
+class FusionDecision:
+    active: ActiveController
+    switched: bool  # this update changed the active controller
+    reason: str  # why the controller is (or became) the active one
+    quality_low: bool  # criterion (1) asks to disable vision
+    terrain_criterion: bool  # criterion (2) asks to disable vision
+
+
+class FusionSwitch:
+    """The state machine of Fig. 4.5; see the module docstring."""
+
+    def __init__(self, params: FusionParams | None = None) -> None:
+        self.params = params or FusionParams()
+        self.active = ActiveController.VISUAL
+
+    def reset(self) -> None:
+        self.active = ActiveController.VISUAL
+
+    def terrain_criterion(self, tactile: TerrainIndicators) -> tuple[bool, str]:
+        """(fires, explanation) of §4.4.2."""
+        p = self.params
+        terrain = TerrainClass(tactile.terrain)
+        var, nch, act, run = tactile.variance(), tactile.n_changes(), tactile.action, tactile.non_on_run()
+        why = (
+            f"terrain {terrain.value}, σ²_TC {var:.3f} (< {p.variance_threshold}), n_CH {nch} "
+            f"(< {p.changes_threshold}), |θ̇| {abs(act):.3f} (>= {p.action_threshold_rad_s}), "
+            f"{run} non-On in a row (>= {p.confirm_cycles})"
+        )
+        fires = (
+            terrain is not TerrainClass.ON
+            and var < p.variance_threshold
+            and nch < p.changes_threshold
+            and abs(act) >= p.action_threshold_rad_s
+            and run >= p.confirm_cycles
+        )
+        return fires, why
+
+    def update(self, quality: float, tactile: TerrainIndicators) -> FusionDecision:
+        """One step with the current image quality q in [0, 1] (Eq. 4.17) and terrain indicators."""
+        p = self.params
+        q = float(quality) if quality == quality else 0.0  # NaN (no frame) counts as 0
+        q_low = q < p.quality_low
+        t_fires, t_why = self.terrain_criterion(tactile)
+        before = self.active
+        if self.active is ActiveController.VISUAL:
+            if q_low or t_fires:
+                self.active = ActiveController.TACTILE
+                reason = f"image quality {q:.2f} < {p.quality_low}" if q_low else t_why
+            else:
+                reason = "vision kept"
+        else:
+            on = TerrainClass(tactile.terrain) is TerrainClass.ON
+            if q > p.quality_high and on:
+                self.active = ActiveController.VISUAL
+                reason = f"image quality {q:.2f} > {p.quality_high} and terrain On"
+            else:
+                reason = (
+                    f"tactile kept: image quality {q:.2f} (needs > {p.quality_high}), "
+                    f"terrain {TerrainClass(tactile.terrain).value} (needs On)"
+                )
+        return FusionDecision(self.active, self.active is not before, reason, q_low, t_fires)

@@ -1,0 +1,212 @@
+"""Tactile road following: steering from the history of classified terrains (§4.2.2-4.2.3).
+
+The runtime steps a :class:`TactileController` once per classified gait cycle with the predicted
+generic class T_1 (Eq. 4.2), and reads back the angular velocity θ̇ (Eq. 4.3)::
+
+    θ̇ = k_p Σ_{i=1..N} s_i w_i / (η i)                                          (4.3)
+
+over the history T_1 (newest) .. T_N (oldest). When a sample T enters the history its weight and
+sign are set, and stay with it while it ages:
+
+    w(T) = W_off if T is Off; W_b if T is Off_left or Off_right; w_on if T is On      (4.4)
+    w_on = W_off if n_off >= N_off; W_b if n_b >= N_b and n_off < N_off; else 0        (4.6)
+    s(T) = -1 if Off_left; +1 if Off_right; -s_prev if T is On and T_prev is not On;
+           s_prev otherwise                                                         (4.8)
+
+with 0 <= W_b <= W_off (4.5), s in {-1, +1} (4.7; + = counter-clockwise), n_off and n_b the numbers
+of Off and of Off_left/Off_right samples in the history including the new sample (at most N), and
+"prev" the sample that entered just before (the seed writes T_{i-1}, meaning the previous one in
+time). The first sample's s_prev is ``initial_sign`` (+1): a direct On → Off transition carries no
+side information and the seed's strategy cannot handle it (§4.2.3).
+
+Until a first terrain is predicted (not enough gait cycles yet) the terrain is On and θ̇ = 0 (§5.4).
+``update(None)`` (a cycle that was not classified) leaves the history unchanged.
+
+For the fusion (§4.4.2): :meth:`TactileController.variance` is σ²_TC of Eq. 4.18 over the
+contributions w_i s_i of the history; :meth:`TactileController.n_changes` is n_CH, the number of
+i with T_i != T_{i+1}.
+
+§4.2.3: the SVM is trained on straight steps, so while |θ̇| exceeds ``turn_threshold_rad_s``,
+turning steps alternate with straight ones and only the straight ones are classified;
+:class:`StepScheduler` makes that decision for whichever controller steers.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Iterable
+
+from perception.terrain.classes import TerrainClass
+
+
+@dataclass(frozen=True)
+class TactileParams:
+    """The control law's constants (names as in server.config.TactileSettings; §5.2.1 defaults)."""
+
+    history: int = 10  # N [samples]
+    eta: float = 2.0  # η, ageing factor [-]
+    kp: float = 0.5  # k_p [rad/s]
+    w_off: float = 1.0  # W_off [-]
+    w_b: float = 0.5  # W_b [-]
+    n_off: int = 5  # N_off [samples]
+    n_b: int = 4  # N_b [samples]
+    turn_threshold_rad_s: float = 0.15  # §4.2.3
+    initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample)
+
+    def __post_init__(self) -> None:
+        if self.history < 1:
+            raise ValueError("tactile: history N must be >= 1")
+        if self.eta <= 0:
+            raise ValueError("tactile: ageing factor η must be > 0")
+        if not 0 <= self.w_b <= self.w_off:
+            raise ValueError(f"tactile: need 0 <= W_b <= W_off (Eq. 4.5), got W_b={self.w_b}, W_off={self.w_off}")
+        if self.initial_sign not in (-1, 1):
+            raise ValueError("tactile: initial_sign must be -1 or +1 (Eq. 4.7)")
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> "TactileParams":
+        """From ``Settings().tactile.model_dump()`` (unknown keys ignored)."""
+        names = cls.__dataclass_fields__.keys()
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+
+@dataclass(frozen=True)
+class TerrainSample:
+    """One history entry: the terrain T_i with the weight w_i and sign s_i it entered with."""
+
+    terrain: TerrainClass
+    weight: float
+    sign: int
+
+    @property
+    def contribution(self) -> float:
+        """w_i s_i."""
+        return self.weight * self.sign
+
+
+class TactileController:
+    """The terrain history and θ̇ of Eq. 4.3; see the module docstring."""
+
+    def __init__(self, params: TactileParams | None = None) -> None:
+        self.params = params or TactileParams()
+        self._history: deque[TerrainSample] = deque(maxlen=self.params.history)  # [0] = T_1, newest
+        self._action = 0.0
+
+    def reset(self) -> None:
+        self._history.clear()
+        self._action = 0.0
+
+    @property
+    def history(self) -> tuple[TerrainSample, ...]:
+        """T_1 (newest) .. T_N (oldest)."""
+        return tuple(self._history)
+
+    @property
+    def terrain(self) -> TerrainClass:
+        """The newest terrain T_1; On before the first prediction (§5.4)."""
+        return self._history[0].terrain if self._history else TerrainClass.ON
+
+    @property
+    def action(self) -> float:
+        """θ̇ [rad/s] of Eq. 4.3 (+ = counter-clockwise)."""
+        return self._action
+
+    def update(self, terrain: TerrainClass | str | None) -> float:
+        """Add the newly predicted terrain (None: no prediction this cycle) and return θ̇."""
+        if terrain is None:
+            return self._action
+        t = TerrainClass(terrain)
+        p = self.params
+        prev = self._history[0] if self._history else None
+        s_prev = prev.sign if prev is not None else p.initial_sign
+        # Eq. 4.8
+        if t is TerrainClass.OFF_LEFT:
+            sign = -1
+        elif t is TerrainClass.OFF_RIGHT:
+            sign = 1
+        elif t is TerrainClass.ON and prev is not None and prev.terrain is not TerrainClass.ON:
+            sign = -s_prev
+        else:
+            sign = s_prev
+        # the new sample enters; the oldest leaves when the history is full (deque maxlen)
+        self._history.appendleft(TerrainSample(t, 0.0, sign))
+        # Eq. 4.4 / 4.6
+        if t is TerrainClass.OFF:
+            weight = p.w_off
+        elif t in (TerrainClass.OFF_LEFT, TerrainClass.OFF_RIGHT):
+            weight = p.w_b
+        else:
+            n_off = sum(1 for h in self._history if h.terrain is TerrainClass.OFF)
+            n_b = sum(1 for h in self._history if h.terrain in (TerrainClass.OFF_LEFT, TerrainClass.OFF_RIGHT))
+            weight = p.w_off if n_off >= p.n_off else p.w_b if n_b >= p.n_b else 0.0
+        self._history[0] = TerrainSample(t, weight, sign)
+        self._action = control_law(self._history, p.kp, p.eta)
+        return self._action
+
+    def variance(self) -> float:
+        """σ²_TC (Eq. 4.18): population variance of w_i s_i over the history (0 when empty).
+
+        N in Eq. 4.18 is the number of samples in the history (fewer than N before it fills).
+        """
+        x = [h.contribution for h in self._history]
+        if not x:
+            return 0.0
+        mean = sum(x) / len(x)
+        return sum((v - mean) ** 2 for v in x) / len(x)
+
+    def n_changes(self) -> int:
+        """n_CH (§4.4.2): the number of terrain changes T_i != T_{i+1} in the history."""
+        h = self._history
+        return sum(1 for a, b in zip(h, list(h)[1:]) if a.terrain is not b.terrain)
+
+    def non_on_run(self) -> int:
+        """How many of the newest samples in a row are not On (0 if T_1 is On or no sample)."""
+        n = 0
+        for h in self._history:
+            if h.terrain is TerrainClass.ON:
+                break
+            n += 1
+        return n
+
+
+def control_law(history: Iterable[TerrainSample], kp: float, eta: float) -> float:
+    """θ̇ = k_p Σ_i s_i w_i / (η i), i = 1 for the newest sample (Eq. 4.3)."""
+    return kp * sum(h.sign * h.weight / (eta * i) for i, h in enumerate(history, start=1))
+
+
+@dataclass(frozen=True)
+class StepCommand:
+    """What the next gait cycle does: its turn rate, and whether it is classified (§4.2.3)."""
+
+    turn_rad_s: float
+    classify: bool
+
+
+class StepScheduler:
+    """Alternation of turning and straight steps (§4.2.3).
+
+    ``next(turn)`` for each new gait cycle: if |turn| <= threshold, the cycle turns by ``turn`` and
+    is classified ("the terrain prediction is carried out for all steps"); above it, cycles
+    alternate: a turning one (``turn``, not classified) after a classified one, then a straight
+    one (0, classified), and so on. Only classified cycles go into the feature window.
+    """
+
+    def __init__(self, threshold_rad_s: float) -> None:
+        if threshold_rad_s < 0:
+            raise ValueError("step scheduler: threshold must be >= 0")
+        self.threshold = threshold_rad_s
+        self._last_turned = False
+
+    def reset(self) -> None:
+        self._last_turned = False
+
+    def next(self, turn_rad_s: float) -> StepCommand:
+        if abs(turn_rad_s) <= self.threshold:
+            self._last_turned = False
+            return StepCommand(turn_rad_s, True)
+        if self._last_turned:
+            self._last_turned = False
+            return StepCommand(0.0, True)
+        self._last_turned = True
+        return StepCommand(turn_rad_s, False)
