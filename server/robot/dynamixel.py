@@ -48,6 +48,7 @@ from __future__ import annotations
 import logging
 import os
 import select
+import termios
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -168,7 +169,7 @@ class AX12Port:
         try:
             self._ser.reset_input_buffer()  # a late answer to an earlier packet must not be taken for this one
             self._ser.write(packet)
-        except (serial.SerialException, OSError) as e:
+        except (serial.SerialException, OSError, termios.error) as e:
             raise ServoBusError(f"{self.device}: servo bus write failed: {e}", error="port") from None
 
     def _receive(self, servo_id: int, sent: bytes, n_reply: int, timeout: float) -> Status:
@@ -275,7 +276,13 @@ class AX12Port:
         if reply is None:
             reply = servo_id != ax.BROADCAST_ID and self.status_return_level(servo_id) >= 2
         if address <= ax.STATUS_RETURN_LEVEL < address + len(data) or address <= ax.ID < address + len(data):
+            # The servo answers under its new ID / new level, if at all: do not wait for it.
             self._srl.pop(servo_id, None)
+            with self.lock:
+                self.send(pkt)
+                time.sleep(self.wire_time(len(pkt) + 6) + 0.002)
+                self._ser.reset_input_buffer()
+            return None
         if not reply:
             self.send(pkt)
             return None
@@ -435,10 +442,10 @@ class AX12Bus(ServoBus):
     def _write_eeprom(self, sid: int, address: int, value: int) -> None:
         # The answer to this write may follow the old or the new status return level: do not
         # wait for it, let it (if any) pass, and drop it.
-        with self.port.lock:
-            self.port.write(sid, address, bytes([value]), reply=False)
-            time.sleep(self.port.wire_time(8) + 0.002)
-            self.port._ser.reset_input_buffer()
+        if address == ax.STATUS_RETURN_LEVEL:
+            self.port.write(sid, address, bytes([value]))  # does not wait: see AX12Port.write
+        else:
+            self.port.write(sid, address, bytes([value]), reply=self.port.status_return_level(sid) >= 2)
 
     # -- calibration ------------------------------------------------------------------------------
     def to_raw(self, servo_id: int, gait_ticks: float) -> int:
