@@ -119,8 +119,9 @@ def features(
 
     step = 1.0 / resample_hz
     grid = t[0] + step * np.arange(int(np.floor((t[-1] - t[0]) / step + 1e-9)) + 1)
-    # Phase of each resampled instant: that of the latest tick at or before it.
-    grid_phase = phase[np.searchsorted(t, grid, side="right") - 1]
+    # Phase of each resampled instant: that of the latest tick at or before it (1 ns tolerance,
+    # so that an instant and a tick equal up to rounding, 0.01 * 60 vs 0.05 * 12, agree).
+    grid_phase = phase[np.searchsorted(t, grid + 1e-9, side="right") - 1]
     values = _resample(t, err, grid, where)  # (m, 6)
 
     out = np.empty((N_SERVOS, N_PHASES, len(STATS)))
