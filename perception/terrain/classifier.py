@@ -106,7 +106,7 @@ def validate_training_data(
         raise TrainingError(f"only one sub-terrain ({names[0] if names.size else 'none'}); need at least 2")
     few = [(n, c) for n, c in zip(names, counts) if c < min_per_class]
     if few:
-        listed = ", ".join(f"{n!r} has {c}" for n, c in few)
+        listed = ", ".join(f"{str(n)!r} has {int(c)}" for n, c in few)
         raise TrainingError(f"too few cycles: {listed}; need at least {min_per_class} per sub-terrain")
     return x, labels.astype(str)
 

@@ -1,0 +1,116 @@
+"""Class map (Table 5.1, Fig. 5.2/5.3), SVM training and CV report, model (de)serialisation."""
+
+import numpy as np
+import pytest
+import skops.io as sio
+
+from perception.terrain import classifier as C
+from perception.terrain.classes import ClassMap, ClassMapError, TerrainClass
+from perception.terrain.features import FEATURE_VERSION, cycle_features
+from perception.terrain.report import confusion_png
+from perception.terrain.synthetic import synthetic_cycle
+
+PARK = ["asphalt", "grass", "dirt", "asphalt-grass", "grass-asphalt", "asphalt-dirt", "dirt-asphalt"]
+
+
+def test_seed_class_map():
+    m = ClassMap()
+    want = {
+        "asphalt": "On", "grass": "Off", "dirt": "Off",
+        "asphalt-grass": "Off_right", "grass-asphalt": "Off_left",  # Fig. 5.3
+        "asphalt-dirt": "Off_right", "dirt-asphalt": "Off_left",
+        "wood": "On", "pillows": "Off", "wood-pillows": "Off_right", "pillows-wood": "Off_left",  # Fig. 5.2
+        "gravel": "Off", "gravel-asphalt": "Off_left", "grass-dirt": "Off",
+    }
+    assert {k: m.generic(k) for k in want} == want
+
+
+def test_class_map_is_data():
+    m = ClassMap(road=frozenset({"gravel"}), overrides={"asphalt": "Off"})
+    assert m.generic("gravel-grass") == "Off_right" and m.generic("asphalt") == "Off"
+    assert ClassMap.from_dict(m.to_dict()) == m
+    for bad in ["", "a-b-c", "asphalt-", None]:
+        with pytest.raises(ClassMapError):
+            m.generic(bad)
+    with pytest.raises(ClassMapError, match="not one of"):
+        ClassMap(overrides={"x": "Maybe"})
+
+
+@pytest.fixture(scope="module")
+def park():
+    rng = np.random.default_rng(7)
+    x, y = [], []
+    for lab in PARK:
+        for i in range(30):
+            x.append(cycle_features(synthetic_cycle(lab, rng, index=i)))
+            y.append(lab)
+    return np.array(x), y
+
+
+def test_two_fold_cv_on_distinct_terrains(park):
+    x, y = park
+    r = C.cross_validate(x, y, folds=2)
+    assert r.n_cycles == 210 and r.labels == ["On", "Off", "Off_left", "Off_right"]
+    assert r.accuracy >= 0.95 and r.sub_accuracy >= 0.9
+    assert all(v >= 0.9 for v in r.per_class_recall.values())
+    assert sum(map(sum, r.confusion)) == 210 and sum(map(sum, r.sub_confusion)) == 210
+    assert [sum(row) for row in r.confusion] == [30, 60, 60, 60]
+    text = r.to_text()
+    assert "per sub-terrain" in text and "asphalt-grass" in text and "Off_right" in text
+    assert confusion_png(r).startswith(b"\x89PNG\r\n\x1a\n")
+    d = r.to_dict()
+    assert {"accuracy", "per_class_recall", "labels", "confusion"} <= d.keys()
+
+
+def test_cv_does_not_leak_labels(park):
+    x, y = park
+    shuffled = list(np.random.default_rng(0).permutation(y))
+    assert C.cross_validate(x, shuffled, folds=2).sub_accuracy < 0.4  # chance is 1/7
+
+
+def test_train_predict_and_roundtrip(park):
+    x, y = park
+    m = C.train(x, y, metadata={"worlds": ["synthetic"]})
+    assert set(m.sub_labels) == set(PARK)
+    assert m.metadata["cycles_per_label"]["asphalt"] == 30 and m.metadata["worlds"] == ["synthetic"]
+    pred = m.predict(x[:40])
+    assert [m.predict_one(v).value for v in x[:40]] == pred
+    assert m.predict_one(x[0]) is TerrainClass.ON
+    m2 = C.loads(C.dumps(m), source="m.skops")
+    assert m2.predict(x) == m.predict(x)
+    assert m2.class_map == m.class_map and m2.metadata == m.metadata and m2.feature_version == FEATURE_VERSION
+    assert sio.get_untrusted_types(data=C.dumps(m)) == []
+
+
+def test_model_of_another_feature_version_refused(park):
+    x, y = park
+    m = C.train(x, y)
+    m.feature_version = FEATURE_VERSION + 1
+    with pytest.raises(C.TerrainModelError, match=r"old.skops: model was trained on feature version 2.*computes version 1"):
+        C.loads(C.dumps(m), source="old.skops")
+
+
+def test_corrupt_and_foreign_models_refused():
+    with pytest.raises(C.TerrainModelError, match="x.skops: not a readable terrain model"):
+        C.loads(b"this is not a zip", source="x.skops")
+    with pytest.raises(C.TerrainModelError, match="y.skops: not a hexroad terrain model"):
+        C.loads(sio.dumps({"hello": 1}), source="y.skops")
+
+
+def test_bad_training_data(park):
+    x, y = park
+    with pytest.raises(C.TrainingError, match="without a label"):
+        C.train(x, y[:-1] + [""])
+    bad = x.copy()
+    bad[5, 3] = np.nan
+    with pytest.raises(C.TrainingError, match="NaN.*sample 5"):
+        C.train(bad, y)
+    few = x[:33], y[:33]  # 30 asphalt + 3 grass
+    with pytest.raises(C.TrainingError, match=r"too few cycles: 'grass' has 3; need at least 5"):
+        C.train(*few)
+    with pytest.raises(C.TrainingError, match="only one sub-terrain"):
+        C.train(x[:30], y[:30])
+    with pytest.raises(C.TrainingError, match="shape"):
+        C.train(x[:, :10], y)
+    with pytest.raises(ClassMapError):
+        C.train(x, y[:-1] + ["a-b-c"])
