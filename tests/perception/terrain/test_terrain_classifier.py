@@ -113,4 +113,4 @@ def test_bad_training_data(park):
     with pytest.raises(C.TrainingError, match="shape"):
         C.train(x[:, :10], y)
     with pytest.raises(ClassMapError):
-        C.train(x, y[:-1] + ["a-b-c"])
+        C.train(x, ["a-b-c"] * 30 + y[30:])
