@@ -15,6 +15,7 @@ import sys
 
 COMMAND_MODULES = [
     "server.commands.config_cmd",
+    "server.commands.terrain_cmd",
     "server.commands.servo_cmd",
 ]
 

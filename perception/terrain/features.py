@@ -124,19 +124,28 @@ def features(
     grid_phase = phase[np.searchsorted(t, grid + 1e-9, side="right") - 1]
     values = _resample(t, err, grid, where)  # (m, 6)
 
-    out = np.empty((N_SERVOS, N_PHASES, len(STATS)))
+    counts = np.bincount(grid_phase, minlength=N_PHASES)
+    if (counts == 0).any():  # phase shorter than one resampling step: its first tick, interpolated
+        short = np.nonzero(counts == 0)[0]
+        t_first = t[[int(np.argmax(phase == p)) for p in short]]
+        values = np.vstack([values, _resample(t, err, t_first, where)])
+        grid_phase = np.concatenate([grid_phase, short])
+    order = np.argsort(grid_phase, kind="stable")
+    gp, v = grid_phase[order], values[order]
+    counts = np.bincount(gp, minlength=N_PHASES)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    out = np.empty((N_PHASES, len(STATS), N_SERVOS))
+    mean = np.add.reduceat(v, starts, axis=0) / counts[:, None]
+    dev = v - mean[gp]
+    out[:, 2] = mean
+    out[:, 4] = np.sqrt(np.add.reduceat(dev * dev, starts, axis=0) / counts[:, None])
     for p in range(N_PHASES):
-        sel = grid_phase == p
-        if sel.any():
-            w = values[sel]
-        else:  # phase shorter than one resampling step: its first tick, interpolated
-            t_first = t[np.argmax(phase == p)]
-            w = _resample(t, err, np.array([t_first]), where)
-        out[:, p, 0] = w.min(axis=0)
-        out[:, p, 1] = w.max(axis=0)
-        out[:, p, 2] = w.mean(axis=0)
-        out[:, p, 3] = np.median(w, axis=0)
-        out[:, p, 4] = w.std(axis=0)
+        w = np.sort(v[starts[p] : starts[p] + counts[p]], axis=0)
+        n = counts[p]
+        out[p, 0] = w[0]
+        out[p, 1] = w[-1]
+        out[p, 3] = 0.5 * (w[(n - 1) // 2] + w[n // 2])
+    out = out.transpose(2, 0, 1)  # (servo, phase, stat)
     return out.reshape(N_FEATURES)
 
 
