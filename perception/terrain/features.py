@@ -10,7 +10,7 @@ Per gait cycle (phases BL .. D', see ``control.gait.records``):
 3. the resampled trace is windowed into the 8 gait phases;
 4. min, max, mean, median and standard deviation per window:
    6 servos × 8 phases × 5 statistics = 240 features ("240-dimensional feature vector per one
-   complete gait cycle", §2.2.3; the seed says "3 servo drives of the front legs" per leg).
+   complete gait cycle", §2.2.3: 5 statistics × 8 windows × the 3 servos of each front leg).
 
 Interpolator: PCHIP, the piecewise cubic Hermite spline whose node derivatives are chosen by
 Fritsch-Carlson so that the curve is monotone between samples — exactly
