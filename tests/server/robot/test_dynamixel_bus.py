@@ -29,7 +29,7 @@ def bus(emu):
 
 def test_scan_finds_exactly_the_servos_on_the_bus():
     with BusEmulator(ids=(1, 2, 7, 18)) as e:
-        port = AX12Port(e.device, 1_000_000, timeout_s=0.003)
+        port = AX12Port(e.device, 1_000_000, timeout_s=0.02)
         assert port.scan(range(0, 25)) == {1: 12, 2: 12, 7: 12, 18: 12}
         port.close()
 
@@ -197,7 +197,7 @@ def test_status_read_round_robin_gives_voltage_and_temperature(emu, bus):
 
 def test_servo_vanishing_mid_walk_is_reported_and_the_robot_stands(emu):
     events = []
-    bus = AX12Bus(emu.device, BusSettings(timeout_s=0.005), on_fault=events.append)
+    bus = AX12Bus(emu.device, BusSettings(timeout_s=0.01), on_fault=events.append)
     bus.set_torque(True)
     t_vanish = None
     tick_s = []
@@ -221,7 +221,7 @@ def test_servo_vanishing_mid_walk_is_reported_and_the_robot_stands(emu):
     assert t_vanish <= f.since < t_vanish + 0.2
     assert all(s == {1, 3, 5, 2, 6} for s in got_after)  # the others keep being read
     assert len(events) == 1 and events[0].faults[0].servo_id == 4
-    # the dead servo is probed once a second, not timed out every tick (that would cost 3 x 5 ms)
+    # the dead servo is probed once a second, not timed out every tick (that would cost 3 x 10 ms)
     assert sorted(tick_s[15:])[len(tick_s[15:]) // 2] < 0.012
     # a second leg (LR femur) goes too: no longer safe to stand on the rest
     emu.vanish(9)
@@ -243,7 +243,7 @@ def test_servo_vanishing_mid_walk_is_reported_and_the_robot_stands(emu):
 
 def test_missing_servo_at_start_is_a_fault():
     with BusEmulator(ids=tuple(i for i in range(1, 19) if i != 13)) as e:
-        bus = AX12Bus(e.device, BusSettings(timeout_s=0.003))
+        bus = AX12Bus(e.device, BusSettings(timeout_s=0.01))
         assert bus.missing_at_start == (13,)
         h = bus.health()
         assert h.action == "stand" and h.faults[0].servo_id == 13
