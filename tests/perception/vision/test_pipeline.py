@@ -1,0 +1,82 @@
+"""Alg. 4.3 on the synthetic shadowed scene, and bad input through the whole vision."""
+
+import numpy as np
+import pytest
+
+from perception.vision.colour import colour_mask, learn_bottom_centre
+from perception.vision.image import ImageError
+from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
+from perception.vision.synthetic import render, true_theta_deg
+from server.config import Settings
+from server.vision_models import Vision
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return render(320, 240, seed=5)
+
+
+def iou(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
+def test_intrinsic_mask_keeps_the_shadowed_road_colour_loses_it(scene):
+    m = IntrinsicDetector(IntrinsicParams(theta_deg=true_theta_deg()))(scene.rgb).astype(bool)
+    shade = scene.road & scene.shadow
+    assert m.shape == scene.road.shape
+    assert iou(m, scene.road) > 0.85
+    assert m[shade].mean() > 0.9
+    # colour learnt from a lit patch only misses the shadowed road
+    lit_patch = scene.rgb[scene.road & ~scene.shadow][:500]
+    from perception.vision.colour import learn
+
+    c = colour_mask(scene.rgb, learn(None, lit_patch, 12.0)).astype(bool)
+    assert c[shade].mean() < 0.2
+
+
+def test_fixed_tau_threshold_takes_one_side(scene):
+    det = IntrinsicDetector(IntrinsicParams(theta_deg=true_theta_deg(), threshold="fixed", tau=128))
+    inv = IntrinsicDetector(IntrinsicParams(theta_deg=true_theta_deg(), threshold="fixed", tau=128, invert=True))
+    a, b = det(scene.rgb).astype(bool), inv(scene.rgb).astype(bool)
+    assert max(iou(a, scene.road), iou(b, scene.road)) > 0.8
+
+
+def test_bad_params_and_inputs():
+    with pytest.raises(ValueError, match="odd"):
+        IntrinsicDetector(IntrinsicParams(theta_deg=0, blur_ksize=4))
+    det = IntrinsicDetector(IntrinsicParams(theta_deg=150))
+    with pytest.raises(ImageError):
+        det(np.zeros((5, 5), np.uint8))
+    with pytest.raises(ValueError, match="threshold"):
+        IntrinsicDetector(IntrinsicParams(theta_deg=0, threshold="otsu"))(np.zeros((8, 8, 3), np.uint8))
+
+
+@pytest.mark.parametrize(
+    "frame",
+    [None, np.zeros((48, 64), np.uint8), np.zeros((0, 64, 3), np.uint8), np.zeros((48, 64, 3), np.uint8),
+     np.zeros((48, 64, 4), np.uint8), "not an image"],
+    ids=["none", "one-channel", "zero-size", "all-black", "four-channel", "str"],
+)
+@pytest.mark.parametrize("method", ["intrinsic", "colour"])
+def test_vision_never_crashes_or_gives_nan(frame, method):
+    s = Settings()
+    r = Vision(s.vision, s.quality, theta_deg=150.0).process(frame, method)
+    assert np.isfinite(r.omega) and np.isfinite(r.v)
+    assert r.quality == 0.0
+
+
+def test_vision_steers_towards_the_road(scene):
+    s = Settings()
+    vis = Vision(s.vision, s.quality, theta_deg=true_theta_deg())
+    r = vis.process(scene.rgb, "intrinsic")
+    assert r.path.found and r.v > 0
+    # the synthetic road curves to the right towards the horizon: turn right (ω < 0)
+    assert r.omega < 0
+    shifted = np.roll(scene.rgb, -80, axis=1)  # road now left of the middle
+    assert vis.process(shifted, "intrinsic").omega > r.omega
+
+
+def test_vision_without_theta_says_so():
+    s = Settings()
+    with pytest.raises(ValueError, match="θ is not set"):
+        Vision(s.vision, s.quality).mask(np.zeros((8, 8, 3), np.uint8), "intrinsic")

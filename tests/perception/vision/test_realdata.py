@@ -1,0 +1,37 @@
+"""Both methods on the shared real road photographs (skipped when ../shared/data/roads is absent)."""
+
+import numpy as np
+import pytest
+
+from vision_roads import evaluate, roads_dir
+
+pytestmark = pytest.mark.realdata
+
+ROADS = roads_dir()
+
+
+@pytest.fixture(scope="module")
+def rows():
+    if ROADS is None:
+        pytest.skip("no ../shared/data/roads (set HEXROAD_ROADS_DIR)")
+    return evaluate(ROADS)
+
+
+def mean(rows, method, shadowed):
+    return float(np.mean([r[method] for r in rows if r["has_path"] and r["shadowed"] == shadowed]))
+
+
+def test_both_methods_find_roads(rows):
+    assert mean(rows, "intrinsic", False) > 0.5
+    assert mean(rows, "colour", False) > 0.5
+
+
+def test_theta_per_camera_is_away_from_the_quantisation_angles(rows):
+    # the dithered calibration must not land on the 8-bit artefacts at 60° / 120° on the sharp cameras
+    thetas = {r["source"]: r["theta_deg"] for r in rows}
+    assert thetas["umich_curly"] not in (60.0, 120.0)
+
+
+@pytest.mark.xfail(strict=True, reason="measured: intrinsic IoU below colour on the shadowed developer images, see docs/vision.md")
+def test_intrinsic_beats_colour_on_shadowed_images(rows):
+    assert mean(rows, "intrinsic", True) > mean(rows, "colour", True)
