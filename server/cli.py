@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "server.commands.config_cmd",
     "server.commands.terrain_cmd",
     "server.commands.servo_cmd",
+    "server.commands.vision_cmd",
 ]
 
 

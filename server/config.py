@@ -125,11 +125,67 @@ class TactileSettings(_Section):
 
 
 class VisionSettings(_Section):
-    """Road recognition, path search and steering (§4.3)."""
+    """Road recognition, path search and steering (§4.3); see perception/vision and control/visual.py."""
+
+    method: str = Field(
+        "intrinsic", pattern="^(intrinsic|colour)$", description="Road recognition: intrinsic image (§4.3.2) or colour (§4.3.1)"
+    )
+    theta_deg: float | None = Field(
+        None, ge=0, le=180, description="Invariant angle θ [deg] (Eq. 4.11); None = calibrate by minimum entropy (Alg. 4.2)"
+    )
+    blur_sigma_px: float = Field(1.0, ge=0, description="Gaussian blur σ_GB [px] (Alg. 4.3 line 2); 0 = no blur")
+    blur_ksize_px: int = Field(5, ge=0, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)")
+    threshold: str = Field(
+        "roi",
+        pattern="^(roi|fixed)$",
+        description="Threshold of the equalised invariant: roi = band of the bottom-centre region (hexroad), fixed = τ (Alg. 4.3 line 5)",
+    )
+    tau: float = Field(128.0, ge=0, le=255, description="Fixed threshold τ on the equalised invariant [0..255] (Alg. 4.3 line 5)")
+    tau_invert: bool = Field(False, description="Fixed τ: road is the bright side (> τ) instead of the dark side (Fig. 4.2e)")
+    roi_width_frac: float = Field(
+        1 / 3, gt=0, le=1, description="Bottom-centre region width, fraction of the image width [-] (§4.3.1)"
+    )
+    roi_height_frac: float = Field(
+        1 / 6, gt=0, le=1, description="Bottom-centre region height, fraction of the image height [-] (§4.3.1)"
+    )
+    roi_low_pct: float = Field(5.0, ge=0, le=100, description="Adaptive threshold: lower percentile of the region [%]")
+    roi_high_pct: float = Field(95.0, ge=0, le=100, description="Adaptive threshold: upper percentile of the region [%]")
+    roi_margin: float = Field(
+        24.0, ge=0, le=255, description="Adaptive threshold: band widening on each side [levels of 0..255]"
+    )
+    open_px: int = Field(5, ge=0, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none")
+    colour_threshold: float = Field(
+        12.0, gt=0, description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)"
+    )
+    colour_refresh_frames: int = Field(
+        10, ge=1, description="Autonomous colour learning: reset and relearn every N frames [frames] (§4.3.1)"
+    )
+    eps_max_px: int = Field(5, ge=1, description="Largest noise gap inside a row ε_max [px] (Alg. 4.4)")
+    delta_max_rows: int = Field(5, ge=1, description="Rows without a path that end the search δ_max [rows] (Alg. 4.4)")
+    w_min_px: int = Field(20, ge=0, description="Narrowest traversable path w_min [px] (Alg. 4.4)")
+    search_mode: str = Field(
+        "road",
+        pattern="^(road|off_road|left_border|right_border)$",
+        description="Path search mode (§4.3.3): road, off_road, left_border, right_border",
+    )
+    c_omega_rad_s: float = Field(
+        0.5, description="Steering gain c_ω: turn rate for a path at the image edge [rad/s] (Alg. 4.4 line 50, normalised offset)"
+    )
+    c_v_m_s: float = Field(
+        0.045, ge=0, description="Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
+    )
 
 
 class QualitySettings(_Section):
-    """Image quality (§4.4.1)."""
+    """Image quality (§4.4.1, Eq. 4.14-4.17); the switch thresholds are FusionSettings.quality_low/high."""
+
+    model_file: str | None = Field(
+        None,
+        description="JSON with the fitted Gaussians mu_b, sigma_b, mu_c, sigma_c [0..255]; None = shipped server/models/image_quality.json (Eq. 4.17)",
+    )
+    min_sigma: float = Field(
+        1.0, gt=0, description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)"
+    )
 
 
 class FusionSettings(_Section):
