@@ -16,6 +16,7 @@ import sys
 COMMAND_MODULES = [
     "server.commands.config_cmd",
     "server.commands.terrain_cmd",
+    "server.commands.sim_cmd",
     "server.commands.servo_cmd",
     "server.commands.vision_cmd",
 ]

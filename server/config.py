@@ -53,17 +53,17 @@ class ServoSettings(_Section):
 class GaitSettings(_Section):
     """Adaptive tripod gait (§2.2.2)."""
 
-    body_height_m: float = Field(0.075, gt=0, description="Body height h above the foothold plane [m] (Eq. 2.28)")
+    body_height_m: float = Field(0.09, gt=0, description="Body height h above the foothold plane [m] (Eq. 2.28)")
     stance_radius_m: float = Field(
-        0.115, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
+        0.15, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
     )
-    lift_height_m: float = Field(0.035, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
-    max_step_m: float = Field(0.045, gt=0, description="Largest body advance per half cycle [m]")
+    lift_height_m: float = Field(0.04, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
+    max_step_m: float = Field(0.04, gt=0, description="Largest body advance per half cycle [m]")
     max_turn_deg: float = Field(12.0, gt=0, description="Largest body yaw per half cycle [deg]")
-    levelling_s: float = Field(0.40, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
-    lift_s: float = Field(0.15, gt=0, description="Duration of the leg lift [s] (phase UP)")
-    forward_s: float = Field(0.25, gt=0, description="Duration of the forward swing [s] (phase F)")
-    down_speed_m_s: float = Field(0.15, gt=0, description="Speed of laying a leg down until contact [m/s] (phase D)")
+    levelling_s: float = Field(0.30, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
+    lift_s: float = Field(0.12, gt=0, description="Duration of the leg lift [s] (phase UP)")
+    forward_s: float = Field(0.20, gt=0, description="Duration of the forward swing [s] (phase F)")
+    down_speed_m_s: float = Field(0.06, gt=0, description="Speed of laying a leg down until contact [m/s] (phase D)")
     max_down_m: float = Field(0.06, gt=0, description="Deepest a leg reaches below its nominal foothold [m] (phase D)")
     e_threshold_scale: float = Field(
         1.0, gt=0, description="Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)"
@@ -71,7 +71,9 @@ class GaitSettings(_Section):
     e_threshold_ticks: float | None = Field(
         None, description="Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
     )
-    tick_hz: float = Field(50.0, gt=0, description="Gait control and servo-sample rate [Hz]")
+    tick_hz: float = Field(
+        50.0, gt=0, description="Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)"
+    )
     stand_s: float = Field(1.5, ge=0, description="Standing time before walking, for e_threshold calibration [s]")
     default_speed_m_s: float = Field(0.045, ge=0, description="Forward speed in autonomous modes [m/s]")
 
@@ -83,10 +85,10 @@ class SimSettings(_Section):
     seed: int = Field(0, description="Seed of every random draw in the simulator (terrain bumps, noise)")
     hfield_cell_m: float = Field(0.02, gt=0, description="Terrain height-field resolution [m]")
     position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
-    bus_read_hz: float = Field(
-        50.0, gt=0, description="Rate at which the simulated bus refreshes a servo's present position [Hz] (seed: ~20)"
-    )
     shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
+    visual_cell_m: float = Field(
+        0.12, gt=0, description="Cell of the rendered ground height field [m] (colours stay at hfield_cell_m)"
+    )
 
 
 class CameraSettings(_Section):

@@ -1,0 +1,146 @@
+"""The simulated front camera: MuJoCo rendering in a thread of its own, with injectable faults.
+
+A MuJoCo Renderer is bound to the thread that made it (apis.md §3), so one render thread owns it
+and a private MjData; callers hand it a copy of the robot's state (qpos, time). Two ways to use it:
+
+- lockstep: ``render(qpos, t)`` renders that instant and returns the frame (deterministic);
+- live: ``submit(qpos, t)`` queues the newest state and returns at once; the frame shows up in
+  ``latest()``. A slow renderer drops states, never the caller's time.
+
+Faults (sim only, for the fusion experiments): ``lens_covered`` (black), ``darkness``,
+``overexposure`` and ``no_frames`` (the camera stops delivering).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from concurrent.futures import Future
+
+import mujoco
+import numpy as np
+
+from server.robot.interfaces import Camera, Frame
+
+FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
+
+
+def apply_fault(rgb: np.ndarray, fault: str | None, rng: np.random.Generator) -> np.ndarray:
+    """The image as the fault makes it (the camera's own noise kept)."""
+    if fault is None or fault == "no_frames":
+        return rgb
+    img = rgb.astype(np.float32)
+    if fault == "lens_covered":
+        img = rng.normal(4.0, 1.5, img.shape)
+    elif fault == "darkness":
+        img = img * 0.07 + rng.normal(0.0, 1.5, img.shape)
+    elif fault == "overexposure":
+        img = img * 4.0 + 140.0
+    else:
+        raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(FAULTS)})")
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+class SimCamera(Camera):
+    """The robot's front camera ("front" in the MJCF), rendered off the caller's thread."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, seed: int = 0, camera: str = "front") -> None:
+        self.model = model
+        self.width, self.height = width, height
+        self.camera = camera
+        self.fault: str | None = None
+        self._rng = np.random.default_rng(seed + 11)
+        self._latest: Frame | None = None
+        self._index = 0
+        self._jobs: queue.Queue = queue.Queue(maxsize=1)
+        self._lock = threading.Lock()
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
+        self._thread.start()
+        self._ready.wait(60)
+        if self._error:
+            raise RuntimeError(f"camera renderer failed to start: {self._error}") from self._error
+
+    # -- API ------------------------------------------------------------------------------------
+    def set_fault(self, fault: str | None) -> None:
+        if fault is not None and fault not in FAULTS:
+            raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(FAULTS)})")
+        self.fault = fault
+
+    def latest(self) -> Frame | None:
+        with self._lock:
+            return self._latest
+
+    def render(self, qpos: np.ndarray, t: float) -> Frame | None:
+        """Render the state (qpos, t) now and return the frame (None under ``no_frames``)."""
+        fut: Future = Future()
+        self._jobs.put(("front", qpos, t, fut, None))
+        return fut.result(timeout=60)
+
+    def submit(self, qpos: np.ndarray, t: float) -> None:
+        """Queue the newest state for rendering; an older pending one is dropped."""
+        try:
+            self._jobs.get_nowait()
+        except queue.Empty:
+            pass
+        try:
+            self._jobs.put_nowait(("front", qpos, t, None, None))
+        except queue.Full:
+            pass
+
+    def view(self, qpos: np.ndarray, cam: mujoco.MjvCamera, width: int = 640, height: int = 480) -> np.ndarray:
+        """An RGB picture of the scene from a free camera (for documentation and the dashboard)."""
+        fut: Future = Future()
+        self._jobs.put(("view", qpos, 0.0, fut, (cam, width, height)))
+        return fut.result(timeout=60)
+
+    def close(self) -> None:
+        self._jobs.put(None)
+        self._thread.join(timeout=10)
+
+    # -- render thread ----------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            data = mujoco.MjData(self.model)
+            renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
+            big: dict[tuple[int, int], mujoco.Renderer] = {}
+        except BaseException as e:  # noqa: BLE001 - reported to the constructor
+            self._error = e
+            self._ready.set()
+            return
+        self._ready.set()
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                break
+            kind, qpos, t, fut, extra = job
+            try:
+                data.qpos[:] = qpos
+                mujoco.mj_forward(self.model, data)
+                if kind == "view":
+                    cam, w, h = extra
+                    r = big.get((w, h))
+                    if r is None:
+                        r = big[(w, h)] = mujoco.Renderer(self.model, height=h, width=w)
+                    r.update_scene(data, camera=cam)
+                    fut.set_result(r.render().copy())
+                    continue
+                if self.fault == "no_frames":
+                    if fut:
+                        fut.set_result(None)
+                    continue
+                renderer.update_scene(data, camera=self.camera)
+                rgb = apply_fault(renderer.render(), self.fault, self._rng)
+                self._index += 1
+                frame = Frame(rgb=rgb.copy(), t=t, index=self._index)
+                with self._lock:
+                    self._latest = frame
+                if fut:
+                    fut.set_result(frame)
+            except BaseException as e:  # noqa: BLE001 - handed to the waiting caller
+                if fut:
+                    fut.set_exception(e)
+        renderer.close()
+        for r in big.values():
+            r.close()
