@@ -59,6 +59,7 @@ class GaitParams:
 class Stage(Enum):
     STAND = "stand"  # moving to the neutral stance and calibrating e_threshold
     WALK = "walk"
+    IDLE = "idle"  # standing still between cycles: the command was (0, 0)
     HALT = "halt"  # goals frozen where they are
 
 
@@ -177,6 +178,15 @@ class TripodGait:
         if self.stage is Stage.STAND:
             self._stand(t, present)
             return GaitOutput(self._goals.copy(), self.reads_needed(), None, None)
+        if self.stage is Stage.IDLE or self._half is None:
+            # Between cycles: a new cycle starts on this tick, with the command given meanwhile
+            # (so the runtime can react to the cycle that just ended before the next one latches).
+            if self._speed == 0.0 and self._turn == 0.0:
+                self.stage = Stage.IDLE
+                return GaitOutput(self._goals.copy(), self.reads_needed(), None, None)
+            self.stage = Stage.WALK
+            self._cycle_t0 = t
+            self._start_half(t, TRIPLE_A, 0)
         cycle = self._walk(t, present)
         pres = np.full(18, np.nan)
         for j, v in present.items():
@@ -243,8 +253,7 @@ class TripodGait:
                 mean = float(np.mean(self._stand_errors))  # (1/6) sum_i e_i, averaged over the ticks
                 self.e_threshold = self.p.e_threshold_scale * max(mean, 1.0)
             self.stage = Stage.WALK
-            self._cycle_t0 = t
-            self._start_half(t, TRIPLE_A, 0)
+            self._half = None  # the first cycle starts on the next tick
 
     def _start_half(self, t: float, triple: tuple[int, ...], phase0: int) -> None:
         if phase0 == 0:
@@ -340,6 +349,5 @@ class TripodGait:
         )
         self._cycle_index += 1
         self._samples = []
-        self._cycle_t0 = t
-        self._start_half(t, TRIPLE_A, 0)
+        self._half = None  # the next cycle starts on the next tick, with the command given now
         return cycle
