@@ -269,6 +269,21 @@ class ServiceSettings(_Section):
     dashboard_port: int = Field(8080, ge=0, le=65535, description="viser dashboard port")
     rerun_port: int = Field(9876, ge=0, le=65535, description="rerun gRPC port (web viewer on rerun_port + 1)")
     world: str = Field("park-curved", description="World the simulated robot starts in")
+    deadman_s: float = Field(
+        0.5, gt=0, description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]"
+    )
+    status_hz: float = Field(10.0, gt=0, le=100, description="Rate of the status stream (WebSocket /api/stream, SSE /api/events) [Hz]")
+    dashboard_hz: float = Field(10.0, gt=0, le=60, description="Rate the dashboard reads snapshots and moves the robot [Hz]")
+    dashboard_image_hz: float = Field(10.0, gt=0, le=30, description="Largest rate of camera images sent to the dashboard [Hz]")
+    dashboard_plot_hz: float = Field(2.0, gt=0, le=30, description="Rate of the dashboard's time-series plots [Hz]")
+    plot_window_s: float = Field(60.0, gt=0, description="Time span of the dashboard's time-series plots [s]")
+    jpeg_quality: int = Field(75, ge=10, le=100, description="JPEG quality of camera images sent to viewers [-]")
+    rerun_image_hz: float = Field(5.0, gt=0, le=10, description="Largest rate of images logged to rerun [Hz] (capped at 10)")
+    rerun_scalar_hz: float = Field(10.0, gt=0, le=50, description="Rate of the time series logged to rerun [Hz]")
+    rerun_memory_limit: str = Field(
+        "256MiB", pattern=r"^\d+(\.\d+)?\s*(B|KiB|MiB|GiB|KB|MB|GB|%)$", description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)"
+    )
+    upload_max_bytes: int = Field(50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]")
 
 
 class Settings(BaseSettings):
