@@ -1,0 +1,94 @@
+"""Clocks for the runtime's loops: live (real time) or lockstep with the simulator.
+
+Every loop is an asyncio task that does its work and then ``await clock.sleep_until(deadline)``.
+
+- ``LiveClock``: robot time is the monotonic wall clock since start; sleeping is asyncio.sleep.
+- ``LockstepClock``: virtual time, a discrete-event scheduler. Time advances only when *every*
+  registered loop is asleep; then the earliest deadline wins, the simulator is stepped up to it
+  (``advance(t)``), and that loop wakes. Ties wake in registration order. So the loops run as
+  fast as the CPU allows, interleaved exactly as they would be in real time, and a run is
+  deterministic for a given seed — whatever the machine's speed.
+"""
+
+from __future__ import annotations
+
+import abc
+import asyncio
+import heapq
+import itertools
+import time
+from typing import Callable
+
+
+class Clock(abc.ABC):
+    lockstep: bool = False
+
+    @abc.abstractmethod
+    def now(self) -> float:
+        """Robot time [s]."""
+
+    @abc.abstractmethod
+    async def sleep_until(self, t: float) -> None:
+        """Return once robot time has reached t."""
+
+    def register(self) -> None:
+        """A loop joins (lockstep: time waits for it)."""
+
+    def unregister(self) -> None:
+        """A loop leaves."""
+
+
+class LiveClock(Clock):
+    """Real time: robot time = monotonic seconds since the clock was made (plus ``offset``)."""
+
+    def __init__(self, offset: float = 0.0) -> None:
+        self._t0 = time.monotonic() - offset
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    async def sleep_until(self, t: float) -> None:
+        delay = t - self.now()
+        await asyncio.sleep(delay if delay > 0 else 0)
+
+
+class LockstepClock(Clock):
+    """Virtual time driven by the loops themselves; ``advance(t)`` steps the simulator to time t."""
+
+    lockstep = True
+
+    def __init__(self, advance: Callable[[float], None], start: float = 0.0) -> None:
+        self._advance = advance
+        self._t = start
+        self._participants = 0
+        self._waiters: list[tuple[float, int, asyncio.Future]] = []
+        self._seq = itertools.count()
+
+    def now(self) -> float:
+        return self._t
+
+    def register(self) -> None:
+        self._participants += 1
+
+    def unregister(self) -> None:
+        self._participants -= 1
+        self._wake()
+
+    async def sleep_until(self, t: float) -> None:
+        fut = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._waiters, (max(t, self._t), next(self._seq), fut))
+        self._wake()
+        await fut
+
+    def _wake(self) -> None:
+        live = [w for w in self._waiters if not w[2].done()]
+        if len(live) != len(self._waiters):
+            self._waiters = live
+            heapq.heapify(self._waiters)
+        if not self._waiters or len(self._waiters) < self._participants:
+            return
+        t, _, fut = heapq.heappop(self._waiters)
+        if t > self._t:
+            self._advance(t)
+            self._t = t
+        fut.set_result(None)

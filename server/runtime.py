@@ -1,0 +1,682 @@
+"""The runtime: one asyncio supervisor for the gait, vision, classification and fusion loops.
+
+Loops (each an asyncio task sleeping on a Clock, server/clock.py):
+
+- gait, at ``gait.tick_hz``: read the servos the gait needs, step the gait, send the goals in one
+  sync write; in the simulator it also steps the physics. When a gait cycle ends it is classified
+  (features of §2.2.3, the SVM over the last 3 cycles), the tactile controller is stepped
+  (Eq. 4.3-4.8), the fusion switch decides who steers (§4.4), and the next cycle's command is set.
+- vision, at ``camera.fps``: the newest frame → road mask → path → (ω, v) and image quality q
+  (§4.3, §4.4.1); q and the terrain indicators update the fusion switch.
+- scenario (sim experiments only): timed faults and pushes.
+
+Blocking work (rendering, OpenCV, the serial bus, the SVM) runs in threads in live mode; in
+lockstep mode (``LockstepClock``) it runs in turn while virtual time stands still, which makes a
+run deterministic by seed and as fast as the machine allows. After every gait tick the runtime
+publishes an immutable ``Snapshot`` (server/snapshot.py) for telemetry, which never waits on it.
+
+Commands (start, stop, mode, teleop, ...) may come from any thread; they are validated at once
+(ValueError naming the field, nothing changed) and applied at the start of the next gait tick.
+``stop`` halts the gait on that tick.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import math
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from control.fusion import ActiveController, FusionParams, FusionSwitch
+from control.gait.kinematics import ticks_to_angles
+from control.gait.records import PHASES, GaitCycle
+from control.gait.tripod import Stage, TripodGait
+from control.tactile import StepScheduler, TactileController, TactileParams
+from perception.terrain.features import CycleWindow, FeatureError, cycle_features
+from server.clock import Clock, LiveClock, LockstepClock
+from server.config import ConfigError, Settings
+from server.lockstep import gait_params
+from server.robot.interfaces import Camera, Frame, ServoBus, ServoBusError
+from server.robot.servo_map import SERVO_IDS
+from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
+
+DEFAULT_TERRAIN_MODEL = Path(__file__).parent / "models" / "terrain_default.skops"
+
+
+# -- backends ------------------------------------------------------------------------------------
+@dataclass
+class SimBackend:
+    """The in-process MuJoCo robot: the gait loop steps its physics (no other thread touches it)."""
+
+    sim: Any  # SimRobot
+    bus: ServoBus
+    camera: Any  # SimCamera
+    kind: str = "sim"
+
+    def advance_to(self, t: float) -> None:
+        """Step the physics up to robot time t (whole time steps; none if already there)."""
+        ts = self.sim.model.opt.timestep
+        n = int(round((t - self.sim.time) / ts))
+        if n > 0:
+            self.sim.advance(n * ts)
+
+    def health(self) -> str:
+        return "ok"
+
+    def faults(self) -> tuple[str, ...]:
+        return () if self.camera.fault is None else (f"camera: {self.camera.fault}",)
+
+    def close(self) -> None:
+        self.camera.close()
+
+
+# -- per-cycle record for experiments -----------------------------------------------------------
+@dataclass(frozen=True)
+class CycleRow:
+    """One gait cycle as the experiments report it (hexroad sim follow ``cycles``)."""
+
+    index: int
+    t: float
+    predicted: str
+    true_class: str | None
+    true_sub_terrain: str | None
+    all_on_road: bool | None
+    image_quality: float
+    active_controller: str
+    steering_v: float
+    steering_omega: float
+    classified: bool
+    x: float | None
+    y: float | None
+    heading_deg: float | None
+    lateral_m: float | None
+    heading_error_deg: float | None
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+class _LoopMeter:
+    def __init__(self, name: str, target_hz: float) -> None:
+        self.name, self.target_hz = name, target_hz
+        self.times: collections.deque[float] = collections.deque(maxlen=512)
+        self.late: collections.deque[float] = collections.deque(maxlen=2048)
+        self.overruns = 0
+        self.ticks = 0
+
+    def tick(self, t: float, lateness_s: float) -> None:
+        self.ticks += 1
+        self.times.append(t)
+        self.late.append(max(0.0, lateness_s) * 1000.0)
+        if lateness_s > 1.0 / self.target_hz:
+            self.overruns += 1
+
+    def stats(self) -> LoopStats:
+        ts = [x for x in self.times if x >= (self.times[-1] - 1.0)] if self.times else []
+        rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 2 and ts[-1] > ts[0] else 0.0
+        late = np.asarray(self.late) if self.late else np.zeros(1)
+        return LoopStats(self.name, self.target_hz, float(rate), float(np.percentile(late, 99)), float(late.max()), self.overruns, self.ticks)
+
+
+class Runtime:
+    """The supervisor. Make one with ``for_sim`` (or around any backend), then ``await run()``."""
+
+    def __init__(
+        self,
+        backend: Any,
+        settings: Settings,
+        clock: Clock,
+        *,
+        world: Any = None,
+        terrain_model: Any = None,
+        theta_deg: float | None = None,
+    ) -> None:
+        from server.vision_models import Vision
+
+        self.backend = backend
+        self.settings = settings
+        self.clock = clock
+        self.world = world
+        self.is_sim = backend.kind == "sim"
+        self.gait = TripodGait(gait_params(settings))
+        self.vision = Vision(settings.vision, settings.quality, theta_deg=theta_deg)
+        self.tactile = TactileController(TactileParams.from_mapping(settings.tactile.model_dump()))
+        self.scheduler = StepScheduler(settings.tactile.turn_threshold_rad_s)
+        self.switch = FusionSwitch(FusionParams.from_mapping(settings.fusion.model_dump()))
+        self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
+        self.terrain_model = terrain_model
+        self.mode = "idle"
+        self.controller = "fused"
+        self.rows: list[CycleRow] = []
+        self.switches = 0
+        self._lock = threading.Lock()
+        self._commands: collections.deque[Callable[[], None]] = collections.deque()
+        self._closing = False
+        self._teleop = (0.0, 0.0, -math.inf)  # speed, turn, robot time of the command
+        self._visual = (0.0, 0.0)
+        self._quality = 0.0
+        self._vision_view: VisionView | None = None
+        self._frame: Frame | None = None
+        self._steer = (0.0, 0.0)
+        self._classify_next = True
+        self._present: dict[int, float] = {}
+        self._cycle_truth: list[Any] = []
+        self._track: collections.deque[TrackPoint] = collections.deque(maxlen=2000)
+        self._track_tuple: tuple[TrackPoint, ...] = ()
+        self._events: collections.deque[str] = collections.deque(maxlen=50)
+        self._scenario: list[Any] = []
+        self._fault_until: float | None = None
+        self._meters = {
+            "gait": _LoopMeter("gait", settings.gait.tick_hz),
+            "vision": _LoopMeter("vision", settings.camera.fps),
+        }
+        self._snapshot: Snapshot | None = None
+        self._publish(self.clock.now())
+
+    # -- construction ----------------------------------------------------------------------------
+    @classmethod
+    def for_sim(
+        cls,
+        world: str | Path,
+        settings: Settings | None = None,
+        *,
+        lockstep: bool = False,
+        seed: int | None = None,
+        terrain_model: str | Path | None = None,
+        start: tuple[float, float, float] | None = None,
+    ) -> "Runtime":
+        """The simulated robot in ``world`` (a shipped name or a TOML file), live or in lockstep."""
+        from server.robot.sim.bus import SimServoBus
+        from server.robot.sim.camera import SimCamera
+        from server.robot.sim.simulator import SimRobot
+        from server.robot.sim.world import load_world
+
+        settings = settings or Settings()
+        w = load_world(world)
+        robot = SimRobot(w, settings, seed=seed)
+        if start is not None:
+            robot.place(*start)
+        camera = SimCamera(robot.model, settings.camera.width, settings.camera.height, robot.seed)
+        backend = SimBackend(robot, SimServoBus(robot), camera)
+        clock: Clock = LockstepClock(backend.advance_to, start=robot.time) if lockstep else LiveClock(offset=robot.time)
+        model = load_terrain_model(terrain_model)
+        return cls(backend, settings, clock, world=w, terrain_model=model)
+
+    # -- commands (any thread) ---------------------------------------------------------------------
+    def _submit(self, fn: Callable[[], None]) -> None:
+        with self._lock:
+            self._commands.append(fn)
+
+    def start(self) -> None:
+        """Walk (in the current mode); from idle, autonomous mode is taken."""
+        def apply() -> None:
+            if self.mode == "idle":
+                self.mode = "autonomous"
+            self.gait.resume()
+            self._log(f"start ({self.mode}, {self.controller})")
+
+        self._submit(apply)
+
+    def stop(self) -> None:
+        """Halt the gait at the next tick (goals frozen), and go idle."""
+        def apply() -> None:
+            self.gait.halt()
+            self.mode = "idle"
+            self._teleop = (0.0, 0.0, -math.inf)
+            self._log("stop")
+
+        self._submit(apply)
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+        if mode == "learning":
+            raise ValueError("mode: learning (the wizard of §4.4.4) is not available yet")
+
+        def apply() -> None:
+            self.mode = mode
+            if mode != "idle":
+                self.gait.resume()
+            self._log(f"mode {mode}")
+
+        self._submit(apply)
+
+    def set_controller(self, controller: str) -> None:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+
+        def apply() -> None:
+            self.controller = controller
+            self.switch.reset()
+            self._log(f"controller {controller}")
+
+        self._submit(apply)
+
+    def limits(self) -> tuple[float, float]:
+        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do."""
+        T = self.gait.p.half_cycle_s
+        return self.gait.p.max_step_m / T, math.radians(self.gait.p.max_turn_deg) / T
+
+    def teleop(self, speed_m_s: float, turn_rad_s: float) -> None:
+        """Drive by hand; the command lapses after ``service.deadman_s`` without a new one."""
+        vmax, wmax = self.limits()
+        for name, v, lim in (("speed", speed_m_s, vmax), ("turn_rate", turn_rad_s, wmax)):
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{name}: must be a finite number, got {v!r}")
+            if abs(v) > lim + 1e-9:
+                raise ValueError(f"{name}: {v} is beyond the gait's limit ±{lim:.3f}")
+
+        def apply() -> None:
+            self._teleop = (float(speed_m_s), float(turn_rad_s), self.clock.now())
+            if self.mode != "teleop":
+                self.mode = "teleop"
+            self.gait.resume()
+
+        self._submit(apply)
+
+    def get_params(self) -> dict:
+        return self.settings.model_dump()
+
+    def set_params(self, changes: dict) -> dict:
+        """Change settings {section: {field: value}}; validated as a whole, applied at once.
+
+        The controllers' constants (tactile, fusion, vision) take effect immediately; gait and
+        simulator geometry take effect on the next start of the service.
+        """
+        if not isinstance(changes, dict):
+            raise ValueError("params: expected an object {section: {field: value}}")
+        merged = self.settings.model_dump()
+        for section, values in changes.items():
+            if section not in merged:
+                raise ValueError(f"params: unknown section {section!r}")
+            if not isinstance(values, dict):
+                raise ValueError(f"params.{section}: expected an object of fields")
+            for k in values:
+                if k not in merged[section]:
+                    raise ValueError(f"params.{section}.{k}: unknown parameter")
+            merged[section] = {**merged[section], **values}
+        try:
+            new = Settings.model_validate(merged)
+        except Exception as e:  # pydantic ValidationError
+            errs = getattr(e, "errors", None)
+            if errs:
+                err = errs()[0]
+                raise ValueError(f"params.{'.'.join(str(p) for p in err['loc'])}: {err['msg']}") from None
+            raise ConfigError(str(e)) from None
+        tactile_changed = new.tactile != self.settings.tactile
+        fusion = FusionParams.from_mapping(new.fusion.model_dump())
+
+        def apply() -> None:
+            from server.vision_models import Vision
+
+            self.settings = new
+            if tactile_changed:  # a new control law starts with an empty history
+                self.tactile = TactileController(TactileParams.from_mapping(new.tactile.model_dump()))
+                self.scheduler = StepScheduler(new.tactile.turn_threshold_rad_s)
+            self.switch.params = fusion
+            self.vision = Vision(new.vision, new.quality, theta_deg=new.vision.theta_deg or self.vision.theta_deg)
+            self._log(f"params changed: {', '.join(changes)}")
+
+        self._submit(apply)
+        return new.model_dump()
+
+    def load_terrain_model(self, path: str | Path) -> None:
+        model = load_terrain_model(path, required=True)
+
+        def apply() -> None:
+            self.terrain_model = model
+            self.window.clear()
+            self._log(f"terrain model {path}")
+
+        self._submit(apply)
+
+    def _need_sim(self, what: str) -> None:
+        if not self.is_sim:
+            raise ValueError(f"{what}: only in the simulator")
+
+    def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
+        """Sim camera fault (lens_covered, darkness, overexposure, no_frames), None clears it."""
+        from server.robot.sim.camera import FAULTS
+
+        self._need_sim("fault")
+        if kind is not None and kind not in FAULTS:
+            raise ValueError(f"fault: must be one of {', '.join(FAULTS)} or null, got {kind!r}")
+        if seconds is not None and not (isinstance(seconds, (int, float)) and seconds > 0 and math.isfinite(seconds)):
+            raise ValueError(f"seconds: must be a positive number, got {seconds!r}")
+
+        def apply() -> None:
+            self.backend.camera.set_fault(kind)
+            self._fault_until = None if seconds is None or kind is None else self.clock.now() + seconds
+            self._log(f"fault {kind}" + (f" for {seconds} s" if seconds else ""))
+
+        self._submit(apply)
+
+    def push(self, yaw_deg: float) -> None:
+        """Turn the simulated robot about its vertical axis by hand (the seed's pushes)."""
+        self._need_sim("push")
+        if not isinstance(yaw_deg, (int, float)) or not math.isfinite(yaw_deg) or abs(yaw_deg) > 180:
+            raise ValueError(f"yaw_deg: must be a number in [-180, 180], got {yaw_deg!r}")
+
+        def apply() -> None:
+            self.backend.sim.push(float(yaw_deg))
+            self._log(f"push {yaw_deg:+.0f} deg")
+
+        self._submit(apply)
+
+    def place(self, x: float, y: float, heading_deg: float) -> None:
+        """Put the simulated robot at a pose, standing."""
+        self._need_sim("place")
+        for name, v in (("x", x), ("y", y), ("heading_deg", heading_deg)):
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{name}: must be a finite number, got {v!r}")
+        if not self.world.contains(x, y, inset=0.3):
+            raise ValueError(f"x, y: ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
+
+        def apply() -> None:
+            self.backend.sim.place(float(x), float(y), float(heading_deg))
+            self.window.clear()
+            self._log(f"placed at ({x:.2f}, {y:.2f}, {heading_deg:.0f} deg)")
+
+        self._submit(apply)
+
+    def close(self) -> None:
+        self._closing = True
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot  # type: ignore[return-value]
+
+    def add_scenario_events(self, events: list[Any]) -> None:
+        """Timed events (server/scenario.py Event) run by the scenario loop."""
+        self._scenario = sorted(events, key=lambda e: e.at_s)
+
+    # -- running -----------------------------------------------------------------------------------
+    async def run(self, seconds: float | None = None) -> None:
+        """Run every loop until ``close()`` (or for ``seconds`` of robot time)."""
+        self._end = None if seconds is None else self.clock.now() + seconds
+        loops = [self._gait_loop()]
+        if self._has_camera():
+            loops.append(self._vision_loop())
+        if self._scenario:
+            loops.append(self._scenario_loop())
+        for _ in loops:  # all join the clock before any runs (lockstep: time waits for each)
+            self.clock.register()
+        tasks = [asyncio.create_task(c) for c in loops]
+        try:
+            await asyncio.gather(*tasks)
+        finally:
+            for t in tasks:
+                t.cancel()
+
+    def _has_camera(self) -> bool:
+        return getattr(self.backend, "camera", None) is not None
+
+    def _done(self) -> bool:
+        return self._closing or (self._end is not None and self.clock.now() >= self._end - 1e-9)
+
+    async def _call(self, fn: Callable, *args: Any) -> Any:
+        """Blocking work: in a thread when live, inline in lockstep (time stands still meanwhile)."""
+        if self.clock.lockstep:
+            return fn(*args)
+        return await asyncio.to_thread(fn, *args)
+
+    async def _gait_loop(self) -> None:
+        clock = self.clock
+        dt = 1.0 / self.settings.gait.tick_hz
+        k0 = round(clock.now() / dt)
+        k = k0
+        meter = self._meters["gait"]
+        try:
+            while not self._done():
+                deadline = k * dt
+                meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - deadline)
+                await self._gait_tick(clock.now())
+                k += 1
+                if self.is_sim and not clock.lockstep:
+                    await asyncio.to_thread(self.backend.advance_to, k * dt)
+                await clock.sleep_until(k * dt)
+        finally:
+            clock.unregister()
+
+    def _apply_commands(self) -> None:
+        with self._lock:
+            cmds = list(self._commands)
+            self._commands.clear()
+        for fn in cmds:
+            fn()
+
+    async def _gait_tick(self, t: float) -> None:
+        self._apply_commands()
+        if self._fault_until is not None and t >= self._fault_until:
+            self.backend.camera.set_fault(None)
+            self._fault_until = None
+            self._log("fault cleared")
+        if self.mode == "teleop":
+            v, w, t_cmd = self._teleop
+            if t - t_cmd > self.settings.service.deadman_s:
+                v, w = 0.0, 0.0
+            self._steer = (v, w)
+            self.gait.command(v, w)
+        elif self.mode == "idle":
+            self._steer = (0.0, 0.0)
+            self.gait.command(0.0, 0.0)
+        elif self.mode == "autonomous" and self.gait.phase is None:
+            # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
+            v, turn = self._command_for_next_cycle()
+            cmd = self.scheduler.next(turn)
+            self._classify_next = cmd.classify
+            self._steer = (v, cmd.turn_rad_s)
+            self.gait.command(v, cmd.turn_rad_s)
+        need = self.gait.reads_needed()
+        try:
+            readings = await self._call(self.backend.bus.read_present, [SERVO_IDS[j] for j in need])
+        except ServoBusError as e:
+            self._log(f"bus: {e}")
+            readings = {}
+        present = {j: float(readings[SERVO_IDS[j]].position) for j in need if SERVO_IDS[j] in readings}
+        self._present = present
+        health = self.backend.health()
+        if health != "ok" and self.gait.stage is not Stage.HALT:
+            self.gait.halt()
+            self._log(f"bus health {health}: halted")
+            if health == "torque_off":
+                await self._call(self.backend.bus.set_torque, False, None)
+        out = self.gait.step(t, present)
+        goals = {SERVO_IDS[j]: int(round(g)) for j, g in enumerate(out.goals)}
+        await self._call(self.backend.bus.sync_write_goals, goals)
+        if self.is_sim:
+            gt = self.backend.sim.ground_truth()
+            if out.sample is not None:
+                self._cycle_truth.append(gt)
+        else:
+            gt = None
+        if out.cycle is not None:
+            await self._on_cycle(out.cycle, t, gt)
+        self._publish(t, gt)
+
+    async def _on_cycle(self, cycle: GaitCycle, t: float, gt: Any) -> None:
+        predicted = None
+        if self._classify_next and self.terrain_model is not None:
+            try:
+                self.window.push(cycle_features(cycle, self.settings.terrain.resample_hz))
+                predicted = await self._call(self.terrain_model.predict_one, self.window.combined())
+            except FeatureError as e:
+                self._log(f"features: {e}")
+        self.tactile.update(predicted)
+        decision = self.switch.update(self._quality, self.tactile)
+        if decision.switched and self.controller == "fused":
+            self.switches += 1
+            self._log(f"switch to {decision.active.value}: {decision.reason}")
+        truth = self._truth_of_cycle()
+        pose = self.backend.sim.pose() if self.is_sim else None
+        row = CycleRow(
+            index=cycle.index,
+            t=t,
+            predicted=self.tactile.terrain.value,
+            true_class=truth[0] if truth else None,
+            true_sub_terrain=truth[1] if truth else None,
+            all_on_road=truth[2] if truth else None,
+            image_quality=float(self._quality),
+            active_controller=self.active_controller(),
+            steering_v=self._steer[0],
+            steering_omega=self._steer[1],
+            classified=predicted is not None,
+            x=None if pose is None else pose[0],
+            y=None if pose is None else pose[1],
+            heading_deg=None if pose is None else math.degrees(pose[2]),
+            lateral_m=None if gt is None else gt.lateral_m,
+            heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
+        )
+        self.rows.append(row)
+        if pose is not None:
+            self._track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
+
+    def _truth_of_cycle(self) -> tuple[str, str, bool] | None:
+        ticks, self._cycle_truth = self._cycle_truth, []
+        if not ticks:
+            return None
+        cls = collections.Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
+        sub = collections.Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
+        return cls, sub, all(bool(g.on_road.all()) for g in ticks)
+
+    def active_controller(self) -> str:
+        if self.controller == "fused":
+            return self.switch.active.value
+        return self.controller
+
+    def _command_for_next_cycle(self) -> tuple[float, float]:
+        """(speed, turn) the active controller asks for the next gait cycle."""
+        speed = self.settings.gait.default_speed_m_s
+        if self.active_controller() == ActiveController.VISUAL.value:
+            v, w = self._visual
+            return min(speed, v), w
+        return speed, self.tactile.action
+
+    async def _vision_loop(self) -> None:
+        clock = self.clock
+        period = 1.0 / self.settings.camera.fps
+        k = math.ceil(clock.now() / period - 1e-9)
+        meter = self._meters["vision"]
+        try:
+            while not self._done():
+                await clock.sleep_until(k * period)
+                if self._done():
+                    break
+                meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - k * period)
+                k += 1
+                await self._vision_tick(clock.now())
+        finally:
+            clock.unregister()
+
+    async def _vision_tick(self, t: float) -> None:
+        cam = self.backend.camera
+        if self.is_sim:
+            qpos, ts = self.backend.sim.state_copy()
+            frame = await self._call(cam.render, qpos, ts)
+        else:
+            frame = cam.latest()
+        if frame is None or (t - frame.t) > self.settings.camera.timeout_s:
+            self._quality = 0.0
+            self._visual = (0.0, 0.0)
+            self._frame = None if frame is None else frame
+        else:
+            if self.vision.theta_deg is None and self.settings.vision.method == "intrinsic":
+                theta = await self._call(self.vision.calibrate, [frame.rgb])
+                self._log(f"θ calibrated on the first frame: {theta:.1f} deg")
+            res = await self._call(self.vision.process, frame.rgb)
+            self._frame = frame
+            self._quality = res.quality
+            self._visual = (res.v, res.omega)
+            self._vision_view = VisionView(
+                frame_index=frame.index,
+                t=frame.t,
+                mask=res.mask,
+                invariant=None,
+                path_rows=res.path.rows,
+                path_centers=res.path.centers,
+                omega=res.omega,
+                v=res.v,
+                quality=res.quality,
+                method=res.method,
+            )
+        decision = self.switch.update(self._quality, self.tactile)
+        if decision.switched and self.controller == "fused":
+            self.switches += 1
+            self._log(f"switch to {decision.active.value}: {decision.reason}")
+
+    async def _scenario_loop(self) -> None:
+        clock = self.clock
+        try:
+            for ev in self._scenario:
+                await clock.sleep_until(ev.at_s)
+                if self._done():
+                    break
+                ev.apply(self)
+                self._apply_commands()
+        finally:
+            clock.unregister()
+
+    # -- publication -------------------------------------------------------------------------------
+    def _log(self, msg: str) -> None:
+        self._events.append(f"{self.clock.now():8.2f} {msg}")
+
+    def _track_view(self) -> tuple[TrackPoint, ...]:
+        if len(self._track_tuple) != len(self._track) or (self._track and self._track_tuple[-1] is not self._track[-1]):
+            self._track_tuple = tuple(self._track)
+        return self._track_tuple
+
+    def _publish(self, t: float, gt: Any = None) -> None:
+        goals = self.gait.goals
+        ticks = goals.copy()
+        for j, v in self._present.items():
+            ticks[j] = v
+        phase = self.gait.phase
+        pose = None
+        if self.is_sim:
+            pose = self.backend.sim.pose()
+        self._snapshot = Snapshot(
+            t=t,
+            wall=time.time(),
+            backend=self.backend.kind,
+            world=None if self.world is None else self.world.name,
+            mode=self.mode,
+            controller=self.controller,
+            running=self.gait.stage is Stage.WALK,
+            active_controller=self.active_controller(),
+            terrain=self.tactile.terrain.value,
+            true_terrain=None if gt is None else gt.terrain_class,
+            true_sub_terrain=None if gt is None else gt.sub_terrain,
+            image_quality=float(self._quality),
+            steering=self._steer,
+            visual_steering=self._visual,
+            tactile_steering=float(self.tactile.action),
+            pose=pose,
+            gait_cycle=self.gait.cycle_index,
+            phase=None if phase is None else PHASES[phase],
+            joint_angles=ticks_to_angles(ticks),
+            frame=self._frame,
+            vision=self._vision_view,
+            loops={k: m.stats() for k, m in self._meters.items()},
+            track=self._track_view(),
+            faults=self.backend.faults(),
+            bus_health=self.backend.health(),
+            e_threshold=self.gait.e_threshold,
+            events=tuple(self._events),
+        )
+
+
+def load_terrain_model(path: str | Path | None, required: bool = False) -> Any:
+    """The terrain model at ``path`` (default: the shipped one, if present)."""
+    from server.terrain_dataset import load_model
+
+    if path is None:
+        if not DEFAULT_TERRAIN_MODEL.exists():
+            return None
+        path = DEFAULT_TERRAIN_MODEL
+    return load_model(path)
