@@ -6,6 +6,7 @@
   hexroad servo calibrate [--port DEV] [--out FILE]       neutral tick and direction of the 18 joints
   hexroad servo emulate [--baud B]                        an emulated bus on a pty; prints /dev/pts/N
   hexroad bench bus [--port DEV] --json                   reads_per_s, front_leg_hz, ... (emulator if no port)
+  hexroad sim bus [--world NAME] [--baud B]               the simulated robot's servos on a pty (sim_bus_cmd.py)
 """
 
 from __future__ import annotations
@@ -75,6 +76,11 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     q.add_argument("--seconds", type=float, default=2.0, help="duration of each measurement [s]")
     q.add_argument("--json", action="store_true", help="print JSON (the default output is JSON too)")
     q.set_defaults(func=run_bench)
+
+    # `hexroad sim bus` (the emulator backed by the simulator) lives beside it; `sim` is registered first
+    from server.commands import sim_bus_cmd
+
+    sim_bus_cmd.register(sub, bench)
 
 
 # -- helpers --------------------------------------------------------------------------------------
