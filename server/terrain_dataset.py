@@ -30,6 +30,15 @@ from perception.terrain.features import RESAMPLE_HZ, FeatureError
 
 SUFFIX = ".jsonl"
 
+#: The shipped terrain model, trained on sim data of the shipped worlds (docs/touch.md).
+DEFAULT_MODEL_FILE = Path(__file__).resolve().parent / "models" / "terrain_default.skops"
+
+
+def default_model_path() -> Path:
+    """The terrain model used when none is given: the shipped ``server/models/terrain_default.skops``
+    (trained on sim data of the shipped worlds; recipe in docs/touch.md)."""
+    return DEFAULT_MODEL_FILE
+
 
 class DatasetWriter:
     """Append-only, crash-safe writer of one recording session.

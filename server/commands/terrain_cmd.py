@@ -2,8 +2,9 @@
 
 ``terrain train DIR --cv 2 --out MODEL [--json]``: features of every gait cycle of the dataset DIR,
 a k-fold cross-validation report (text and PNG beside the model, ``MODEL.cv.txt`` / ``MODEL.cv.png``),
-then the model trained on all cycles, saved with skops. ``terrain eval MODEL DIR [--json]``: the
-model's report on another dataset. ``--json`` prints ``accuracy``, ``per_class_recall`` (by generic
+then the model trained on all cycles, saved with skops. ``terrain eval [MODEL] DIR [--json]``: the
+model's report on another dataset (MODEL default: ``default_model_path()``, the shipped model).
+``terrain collect``: see server/commands/terrain_collect.py. ``--json`` prints ``accuracy``, ``per_class_recall`` (by generic
 class), ``labels``, ``confusion`` (rows true, columns predicted), the same per sub-terrain
 (``sub_*``), and where the files went.
 
@@ -26,7 +27,7 @@ from perception.terrain.classifier import TrainingError, cross_validate, evaluat
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
 from perception.terrain.report import confusion_png
 from server.config import Settings
-from server.terrain_dataset import load_features, load_model, save_model
+from server.terrain_dataset import default_model_path, load_features, load_model, save_model
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -44,11 +45,15 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     tr.set_defaults(func=run_train)
 
     ev = tsub.add_parser("eval", help="report of a model on a gait-cycle dataset")
-    ev.add_argument("model", help="model file (.skops)")
+    ev.add_argument("model", nargs="?", default=None, help="model file (.skops; default: the shipped server/models/terrain_default.skops)")
     ev.add_argument("dataset", help="dataset directory (*.jsonl) or file")
     ev.add_argument("--png", help="write the confusion matrices as a PNG picture")
     ev.add_argument("--json", action="store_true", help="print the report as JSON")
     ev.set_defaults(func=run_eval)
+
+    from server.commands.terrain_collect import register_collect
+
+    register_collect(tsub)
 
     b = bench.add_parser("terrain", help="features + prediction time per gait cycle (target <= 2 ms)")
     b.add_argument("--cycles", type=int, default=200, help="gait cycles to time")
@@ -119,6 +124,8 @@ def run_train(args: argparse.Namespace) -> int:
 
 def run_eval(args: argparse.Namespace) -> int:
     settings = Settings.load(args.config)
+    if args.model is None:
+        args.model = str(default_model_path())
     model = load_model(args.model)
     x, labels, ds = load_features(args.dataset, settings.terrain.resample_hz)
     skipped = _warn_skipped(ds)
