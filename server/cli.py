@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "server.commands.sim_cmd",
     "server.commands.servo_cmd",
     "server.commands.vision_cmd",
+    "server.commands.serve_cmd",
 ]
 
 
