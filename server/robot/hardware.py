@@ -17,20 +17,89 @@ Health is the driver's policy (dynamixel.py): ``health()`` is ``AX12Bus.health()
 Faults stay latched until :meth:`HardwareBackend.clear_faults` (the operator fixed the cause), so
 a flaky servo never lets the robot resume walking by itself. ``faults()`` names every latched
 fault, one line each, with the servo, its joint and the error.
+
+``bus`` is the AX12Bus behind a :class:`GuardedBus`, which adds two safety rules the gait does not
+know about:
+
+ * **torque stays off**: on an AX-12A, writing a goal position turns torque back on. After
+   ``set_torque(False)`` for every servo, goal writes are dropped until ``set_torque(True)`` or
+   ``clear_faults()``, so a control loop that keeps sending its (frozen) goals every tick does not
+   undo a torque-off;
+ * **every servo is watched**: the gait reads only the servos it needs (front legs and femurs),
+   so a middle-leg tibia could vanish unnoticed. Each ``read_present`` also reads one servo that
+   was not asked for, round robin, so every servo is heard from every few ticks.
 """
 
 from __future__ import annotations
 
 import logging
-from typing import Callable
+import threading
+from typing import Any, Callable, Mapping, Sequence
 
 from server.config import Settings
 from server.robot.dynamixel import AX12Bus, BusHealth, ServoFault
-from server.robot.interfaces import Camera
+from server.robot.interfaces import Camera, ServoBus, ServoReading
 
 log = logging.getLogger(__name__)
 
 _JOINT_NAMES = tuple(f"{leg} {part}" for leg in ("LF", "LM", "LR", "RF", "RM", "RR") for part in ("coxa", "femur", "tibia"))
+
+
+class GuardedBus(ServoBus):
+    """An AX12Bus with the torque-off latch and the round-robin liveness read (module docstring).
+
+    Everything else (``port``, ``settings``, ``health()``, ...) is the wrapped bus's.
+    """
+
+    def __init__(self, bus: AX12Bus, *, sweep: bool = True) -> None:
+        self.ax12 = bus
+        self.sweep = sweep
+        self.torque_latched = False  # torque turned off for all: goal writes are dropped
+        self.dropped_goal_writes = 0
+        self._next = 0
+        self._lock = threading.Lock()
+
+    def __getattr__(self, name: str) -> Any:  # port, settings, health, clear_faults, missing_at_start, ...
+        return getattr(self.ax12, name)
+
+    @property
+    def servo_ids(self) -> tuple[int, ...]:
+        return self.ax12.servo_ids
+
+    def sync_write_goals(self, goals: Mapping[int, int]) -> None:
+        if self.torque_latched:
+            self.dropped_goal_writes += 1
+            return
+        self.ax12.sync_write_goals(goals)
+
+    def set_torque(self, enabled: bool, ids: Sequence[int] | None = None) -> None:
+        self.ax12.set_torque(enabled, ids)
+        if ids is None or set(ids) >= set(self.servo_ids):
+            self.torque_latched = not enabled
+        elif enabled:
+            self.torque_latched = False
+
+    def read_present(self, ids: Sequence[int]) -> dict[int, ServoReading]:
+        ids = list(ids)
+        extra: list[int] = []
+        if self.sweep:
+            asked = set(ids)
+            others = [i for i in self.servo_ids if i not in asked]
+            if others:
+                with self._lock:
+                    extra = [others[self._next % len(others)]]
+                    self._next += 1
+        out = self.ax12.read_present(ids + extra)
+        for i in extra:
+            out.pop(i, None)
+        return out
+
+    def clear_faults(self) -> None:
+        self.ax12.clear_faults()
+        self.torque_latched = False
+
+    def close(self) -> None:
+        self.ax12.close()
 
 
 class HardwareBackend:
@@ -39,8 +108,9 @@ class HardwareBackend:
     kind = "serial"
     sim = None
 
-    def __init__(self, bus: AX12Bus, camera: Camera | None = None, *, port: str | None = None) -> None:
-        self.bus = bus
+    def __init__(self, bus: AX12Bus, camera: Camera | None = None, *, port: str | None = None, sweep: bool = True) -> None:
+        self.ax12 = bus
+        self.bus = GuardedBus(bus, sweep=sweep)
         self.camera = camera
         self.port = port or bus.port.device
         self._joint_of = {sid: _JOINT_NAMES[j] for j, sid in enumerate(bus.servo_ids) if j < len(_JOINT_NAMES)}
@@ -77,11 +147,11 @@ class HardwareBackend:
     # -- health ------------------------------------------------------------------------------------
     def health(self) -> str:
         """The safe action the bus's faults call for: "ok" | "stand" | "torque_off"."""
-        return self.bus.health().action
+        return self.ax12.health().action
 
     def bus_health(self) -> BusHealth:
         """The driver's whole health record (faults with times and counts, warnings)."""
-        return self.bus.health()
+        return self.ax12.health()
 
     def describe(self, f: ServoFault) -> str:
         if f.servo_id is None:
@@ -93,15 +163,15 @@ class HardwareBackend:
 
     def faults(self) -> tuple[str, ...]:
         """One human-readable line per latched fault, oldest first."""
-        return tuple(self.describe(f) for f in self.bus.health().faults)
+        return tuple(self.describe(f) for f in self.ax12.health().faults)
 
     def warnings(self) -> tuple[str, ...]:
         """Conditions that are not faults (e.g. a slow FTDI latency timer)."""
-        return self.bus.health().warnings
+        return self.ax12.health().warnings
 
     def clear_faults(self) -> None:
         """Forget the latched faults (after the cause is fixed): silent servos are asked again."""
-        self.bus.clear_faults()
+        self.bus.clear_faults()  # also releases the torque-off latch
 
     # -- life cycle ----------------------------------------------------------------------------------
     def close(self) -> None:
@@ -121,4 +191,29 @@ class HardwareBackend:
         self.close()
 
 
-__all__ = ["HardwareBackend"]
+def runtime_for_serial(port: str | None, settings: Settings | None = None, camera: str | int | None = None, *,
+                       terrain_model: str | None = None):
+    """The runtime on the real robot (or ``hexroad sim bus``'s pty): live clock, HardwareBackend.
+
+    What ``Runtime.for_serial`` does (server/runtime.py); here until the runtime grows it.
+    Without a camera the tactile controller steers: image quality is 0 for good (§4.4.1), and the
+    fused switch, which starts on the visual controller and hears of image quality only from the
+    vision loop (not run without a camera), would otherwise wait for a frame that never comes.
+    """
+    from server.clock import LiveClock
+    from server.runtime import Runtime, load_terrain_model
+
+    settings = settings or Settings()
+    model = load_terrain_model(terrain_model)
+    backend = HardwareBackend.open(settings, port, camera)
+    try:
+        rt = Runtime(backend, settings, LiveClock(), terrain_model=model)
+        if backend.camera is None:
+            rt.set_controller("tactile")
+        return rt
+    except BaseException:
+        backend.close()
+        raise
+
+
+__all__ = ["GuardedBus", "HardwareBackend", "runtime_for_serial"]

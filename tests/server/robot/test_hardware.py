@@ -132,3 +132,36 @@ def test_open_without_a_port_or_with_a_bad_one():
         HardwareBackend.open(settings(), None)
     with pytest.raises(ServoBusError, match="cannot open"):
         HardwareBackend.open(settings(), "/dev/nonexistent-hexroad-bus")
+
+
+def test_torque_off_stays_off_while_goals_keep_coming():
+    """AX-12A: a goal write turns torque on. After torque off for all, the backend drops goal writes."""
+    from server.robot import ax_protocol as ax
+
+    with BusEmulator() as e, HardwareBackend.open(settings(), e.device) as hw:
+        goals = {sid: 512 for sid in SERVO_IDS}
+        hw.bus.sync_write_goals(goals)
+        hw.bus.read_present([1])  # a READ after the broadcast: the emulator has handled it
+        assert e.read_table(LM_TIBIA, ax.TORQUE_ENABLE) == 1
+        hw.bus.set_torque(False)
+        for _ in range(5):
+            hw.bus.sync_write_goals({sid: 600 for sid in SERVO_IDS})
+        hw.bus.read_present([1])
+        assert all(e.read_table(sid, ax.TORQUE_ENABLE) == 0 for sid in SERVO_IDS)
+        assert e.read_table(LM_TIBIA, ax.GOAL_POSITION, 2) == 512
+        assert hw.bus.dropped_goal_writes == 5
+        hw.bus.set_torque(True)  # the operator turns it on again: goals flow
+        hw.bus.sync_write_goals({sid: 600 for sid in SERVO_IDS})
+        hw.bus.read_present([1])
+        assert e.read_table(LM_TIBIA, ax.GOAL_POSITION, 2) == 600
+
+
+def test_a_servo_the_gait_never_reads_is_still_watched():
+    front_and_femurs = [1, 3, 5, 2, 4, 6, 15, 9, 16, 10]  # what the gait reads each tick
+    with BusEmulator() as e, HardwareBackend.open(settings(), e.device) as hw:
+        e.vanish(LM_TIBIA)
+        for _ in range(3 * 8):  # 8 servos are not in the gait's reads: each is read every 8th tick
+            r = hw.bus.read_present(front_and_femurs)
+            assert set(r) == set(front_and_femurs)  # only what was asked for comes back
+        assert hw.health() == "stand"
+        assert "servo 17 (LM tibia)" in hw.faults()[0]
