@@ -163,7 +163,7 @@ class Dashboard:
 
         srv = self.server
         rt = self.rt
-        srv.gui.configure_theme(control_layout="fixed", control_width="large", dark_mode=False, show_share_button=False, brand_color=(40, 100, 245))
+        srv.gui.configure_theme(control_width="large", dark_mode=False, show_share_button=False, brand_color=(40, 100, 245))
         srv.scene.set_up_direction("+z")
         world = getattr(rt, "world", None)
         self._world_center = np.zeros(3)
@@ -385,7 +385,7 @@ class Dashboard:
                 if resend:
                     self._command(self.rt.teleop, *drive)  # type: ignore[misc]
                 snap = self.rt.snapshot()
-                if snap is not None and snap is not last and self.server.get_clients():
+                if snap is not None and snap is not last:
                     self._update(snap, now)
                     self.updates += 1
                     last = snap

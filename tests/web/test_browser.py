@@ -1,0 +1,154 @@
+"""Headless Chromium (Debian's, through Playwright) against a real `hexroad serve` on the simulated
+robot: the dashboard's camera image updates and its Start button starts the robot; the teleop page
+drives the robot with the keyboard and releasing the keys stops it."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
+    "--no-first-run", "--disable-component-update", "--disable-sync",
+]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _get(url: str) -> dict:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return json.loads(r.read())
+
+
+def _post(url: str, body: dict | None = None) -> dict:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method="POST", headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read())
+
+
+def _wait(pred, timeout: float, what: str, period: float = 0.25):
+    end = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < end:
+        last = pred()
+        if last:
+            return last
+        time.sleep(period)
+    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+
+
+@pytest.fixture(scope="module")
+def service():
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium not installed (apt-get install chromium)")
+    pytest.importorskip("playwright")
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "server.cli", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    links: dict[str, str] = {}
+    lines = []
+    end = time.monotonic() + 180
+    while time.monotonic() < end and not {"rest", "dashboard"} <= set(links):
+        line = proc.stdout.readline()
+        if not line:
+            if proc.poll() is not None:
+                break
+            continue
+        lines.append(line)
+        m = re.match(r"\s+(REST|dashboard)\s+(http://\S+)", line)
+        if m:
+            links[m.group(1).lower()] = m.group(2)
+    if not {"rest", "dashboard"} <= set(links):
+        proc.kill()
+        pytest.fail("hexroad serve did not come up:\n" + "".join(lines[-30:]))
+    try:
+        yield links
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        assert proc.returncode == 0, f"hexroad serve exited with {proc.returncode} on SIGTERM"
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+def _camera_src(page) -> str | None:
+    return page.evaluate(
+        """() => { const im = Array.from(document.querySelectorAll('img')).find(i => i.naturalWidth >= 200 && (i.src.startsWith('blob:') || i.src.startsWith('data:')));
+                   return im ? im.src.slice(0, 120) : null; }"""
+    )
+
+
+def test_dashboard_camera_updates_and_start_starts(service, browser):
+    rest = service["rest"]
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    try:
+        page.goto(service["dashboard"], wait_until="domcontentloaded", timeout=60_000)
+        first = _wait(lambda: _camera_src(page), 90, "the camera image")
+        _wait(lambda: (s := _camera_src(page)) and s != first, 60, "a new camera image")
+        assert not _get(f"{rest}/api/status")["running"]
+        page.get_by_role("button", name="Start").click(timeout=30_000)
+        st = _wait(lambda: (s := _get(f"{rest}/api/status"))["running"] and s, 30, "running after Start")
+        assert st["mode"] == "autonomous"
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")
+
+
+def test_teleop_page_drives_with_the_keyboard_and_release_stops(service, browser):
+    rest = service["rest"]
+    _post(f"{rest}/api/stop")
+    page = browser.new_page()
+    try:
+        page.goto(f"{rest}/teleop", wait_until="load")
+        _wait(lambda: page.locator("#conn").inner_text() == "connected", 30, "the status stream")
+        page.locator("body").click()  # focus
+        p0 = _get(f"{rest}/api/status")["pose"]
+        page.keyboard.down("ArrowUp")
+        st = _wait(lambda: (s := _get(f"{rest}/api/status"))["mode"] == "teleop" and s["steering"]["v"] > 0 and s, 10, "a teleop command")
+        assert st["running"]
+
+        def moved():
+            p = _get(f"{rest}/api/status")["pose"]
+            return ((p["x"] - p0["x"]) ** 2 + (p["y"] - p0["y"]) ** 2) ** 0.5 > 0.03 and p
+
+        _wait(moved, 60, "the pose to change by 3 cm")
+        page.keyboard.up("ArrowUp")
+        _wait(lambda: _get(f"{rest}/api/status")["steering"]["v"] == 0.0, 5, "the command to fall to 0")
+        # the gait finishes the cycle it is in, then stands: the pose stops changing
+        time.sleep(4.0)
+        a = _get(f"{rest}/api/status")["pose"]
+        time.sleep(2.0)
+        b = _get(f"{rest}/api/status")["pose"]
+        assert abs(b["x"] - a["x"]) < 0.005 and abs(b["y"] - a["y"]) < 0.005, (a, b)
+        # losing focus stops the robot (POST /api/stop)
+        page.keyboard.down("ArrowLeft")
+        _wait(lambda: _get(f"{rest}/api/status")["steering"]["omega"] > 0, 10, "a turn command")
+        page.evaluate("window.dispatchEvent(new Event('blur'))")
+        _wait(lambda: not _get(f"{rest}/api/status")["running"], 10, "stop on blur")
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")

@@ -1,0 +1,122 @@
+"""Dashboard and rerun telemetry over the fake runtime: they serve, update, drop frames instead of
+waiting, and a recording passes ``rerun rrd verify``."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fake_runtime import FakeRuntime
+
+from web.dashboard import TERRAIN_COLOURS, Dashboard, draw_camera, terrain_map
+from web.telemetry import Telemetry
+
+
+def _walk(rt: FakeRuntime, stop: threading.Event) -> threading.Thread:
+    def go() -> None:
+        while not stop.is_set():
+            rt.step(0.02, camera=rt.ticks % 5 == 0)
+            time.sleep(0.01)
+
+    t = threading.Thread(target=go, daemon=True)
+    t.start()
+    return t
+
+
+def test_terrain_map_and_camera_overlay():
+    rt = FakeRuntime()
+    img, (x0, y0, x1, y1) = terrain_map(rt.world, cell=0.1)
+    assert img.dtype == np.uint8 and img.ndim == 3 and x1 > x0 and y1 > y0
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) >= 3  # road, two verges
+    rt.step(0.02)
+    out = draw_camera(rt.snapshot())
+    assert out.shape == rt.snapshot().frame.rgb.shape
+    assert not np.array_equal(out, rt.snapshot().frame.rgb)  # mask and path drawn
+    assert set(TERRAIN_COLOURS) == {"On", "Off", "Off_left", "Off_right"}
+
+
+def test_dashboard_serves_and_updates_connected_clients():
+    import viser
+    import websockets
+
+    rt = FakeRuntime()
+    rt.set_mode("autonomous")
+    rt.start()
+    dash = Dashboard(rt, host="127.0.0.1", port=0)
+    port = dash.start()
+    stop = threading.Event()
+    walker = _walk(rt, stop)
+    try:
+        async def watch() -> int:
+            n = 0
+            async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None) as ws:
+                end = time.monotonic() + 2.5
+                while time.monotonic() < end:
+                    try:
+                        m = await asyncio.wait_for(ws.recv(), timeout=0.5)
+                    except asyncio.TimeoutError:
+                        continue
+                    n += len(m)
+            return n
+
+        received = asyncio.run(watch())
+        assert received > 10_000, (received, dash.updates, dash.frames_sent, dash.errors)
+        assert dash.updates > 5 and dash.frames_sent >= 3 and dash.errors == 0
+        # the dashboard's teleop buttons: repeated while set, dropped when nobody watches
+        dash._set_drive((0.01, 0.0))
+        time.sleep(0.4)
+        assert any(c[0] == "teleop" for c in rt.calls)
+    finally:
+        stop.set()
+        walker.join()
+        dash.stop()
+
+
+def test_dashboard_loop_does_not_wait_for_the_runtime():
+    """A snapshot that does not change costs nothing; the dashboard never calls into the loops."""
+    rt = FakeRuntime()
+    dash = Dashboard(rt, host="127.0.0.1", port=0)
+    dash.start()
+    try:
+        time.sleep(0.5)
+        assert dash.errors == 0
+        assert dash.updates <= 1  # an unchanged snapshot is not pushed again
+    finally:
+        dash.stop()
+
+
+def test_telemetry_records_a_verifiable_rrd(tmp_path: Path):
+    rt = FakeRuntime()
+    rt.set_mode("autonomous")
+    rt.start()
+    rec = tmp_path / "run.rrd"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        grpc_port = s.getsockname()[1]
+    tele = Telemetry(rt, host="127.0.0.1", grpc_port=grpc_port, web_port=None, record=rec)
+    tele.start()
+    stop = threading.Event()
+    walker = _walk(rt, stop)
+    try:
+        time.sleep(2.0)
+        listening = subprocess.run(["ss", "-ltn"], capture_output=True, text=True).stdout
+    finally:
+        stop.set()
+        walker.join()
+        tele.close()
+    assert tele.errors == 0 and tele.images_logged >= 3 and tele.scalars_logged >= 5
+    assert tele.images_logged <= 2.0 * 10 + 2  # rate-limited to <= 10 Hz
+    assert f"127.0.0.1:{grpc_port}" in listening  # bound to the host, not 0.0.0.0
+    cli = Path(sys.executable).parent / "rerun"
+    r = subprocess.run([str(cli), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    stats = subprocess.run([str(cli), "rrd", "stats", str(rec)], capture_output=True, text=True, timeout=60).stdout
+    for entity in ("/camera", "/series/image_quality", "/series/terrain", "/series/active_controller"):
+        assert entity in stats or entity.lstrip("/") in stats, stats[:2000]
