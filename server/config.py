@@ -98,7 +98,8 @@ class CameraSettings(_Section):
     height: int = Field(240, gt=0, description="Image height [px]")
     fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
     fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
-    pitch_deg: float = Field(25.0, description="Downward tilt of the optical axis [deg]")
+    pitch_deg: float = Field(30.0, description="Downward tilt of the optical axis [deg]")
+    mast_m: float = Field(0.2, ge=0, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)")
     timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
 
 
@@ -150,12 +151,16 @@ class VisionSettings(_Section):
     roi_height_frac: float = Field(
         1 / 6, gt=0, le=1, description="Bottom-centre region height, fraction of the image height [-] (§4.3.1)"
     )
-    roi_low_pct: float = Field(5.0, ge=0, le=100, description="Adaptive threshold: lower percentile of the region [%]")
-    roi_high_pct: float = Field(95.0, ge=0, le=100, description="Adaptive threshold: upper percentile of the region [%]")
-    roi_margin: float = Field(
-        24.0, ge=0, le=255, description="Adaptive threshold: band widening on each side [levels of 0..255]"
+    roi_outside: float = Field(
+        0.05,
+        gt=0,
+        le=1,
+        description="Adaptive threshold: road = |I - μ| <= σ/√p of the bottom-centre region's invariant; by Chebyshev at most p of the road lies outside [-]",
     )
     open_px: int = Field(5, ge=0, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none")
+    connected_to_roi: bool = Field(
+        True, description="Redraw only the contours reaching the bottom-centre region (Alg. 4.3 lines 7-8); False = all contours"
+    )
     colour_threshold: float = Field(
         12.0, gt=0, description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)"
     )

@@ -47,6 +47,8 @@ from server.robot.servo_map import SERVO_IDS
 from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
 
 DEFAULT_TERRAIN_MODEL = Path(__file__).parent / "models" / "terrain_default.skops"
+#: Image-quality Gaussians of the simulated camera (§4.4.1); the real camera's are the default one's.
+SIM_QUALITY_MODEL = Path(__file__).parent / "models" / "image_quality_sim.json"
 
 
 # -- backends ------------------------------------------------------------------------------------
@@ -70,10 +72,13 @@ class SimBackend:
         return "ok"
 
     def faults(self) -> tuple[str, ...]:
-        return () if self.camera.fault is None else (f"camera: {self.camera.fault}",)
+        if self.camera is None or self.camera.fault is None:
+            return ()
+        return (f"camera: {self.camera.fault}",)
 
     def close(self) -> None:
-        self.camera.close()
+        if self.camera is not None:
+            self.camera.close()
 
 
 # -- per-cycle record for experiments -----------------------------------------------------------
@@ -191,20 +196,25 @@ class Runtime:
         seed: int | None = None,
         terrain_model: str | Path | None = None,
         start: tuple[float, float, float] | None = None,
+        camera: bool = True,
     ) -> "Runtime":
-        """The simulated robot in ``world`` (a shipped name or a TOML file), live or in lockstep."""
+        """The simulated robot in ``world`` (a shipped name or a TOML file), live or in lockstep.
+
+        ``camera=False`` renders nothing (blind tactile experiments run several times faster)."""
         from server.robot.sim.bus import SimServoBus
         from server.robot.sim.camera import SimCamera
         from server.robot.sim.simulator import SimRobot
         from server.robot.sim.world import load_world
 
-        settings = settings or Settings()
+        settings = (settings or Settings()).model_copy(deep=True)
+        if settings.quality.model_file is None:
+            settings.quality.model_file = str(SIM_QUALITY_MODEL)
         w = load_world(world)
         robot = SimRobot(w, settings, seed=seed)
         if start is not None:
             robot.place(*start)
-        camera = SimCamera(robot.model, settings.camera.width, settings.camera.height, robot.seed)
-        backend = SimBackend(robot, SimServoBus(robot), camera)
+        cam = SimCamera(robot.model, settings.camera.width, settings.camera.height, robot.seed) if camera else None
+        backend = SimBackend(robot, SimServoBus(robot), cam)
         clock: Clock = LockstepClock(backend.advance_to, start=robot.time) if lockstep else LiveClock(offset=robot.time)
         model = load_terrain_model(terrain_model)
         return cls(backend, settings, clock, world=w, terrain_model=model)
@@ -350,6 +360,9 @@ class Runtime:
             raise ValueError(f"fault: must be one of {', '.join(FAULTS)} or null, got {kind!r}")
         if seconds is not None and not (isinstance(seconds, (int, float)) and seconds > 0 and math.isfinite(seconds)):
             raise ValueError(f"seconds: must be a positive number, got {seconds!r}")
+
+        if self.backend.camera is None:
+            raise ValueError("fault: this run has no camera")
 
         def apply() -> None:
             self.backend.camera.set_fault(kind)

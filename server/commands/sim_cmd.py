@@ -27,6 +27,7 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     w.add_argument("--record", type=Path, help="directory to save the servo samples: one JSON line per gait cycle (docs/datasets.md)")
     w.add_argument("--video", type=Path, help="file to save the camera frames (.mp4 or .avi)")
     w.set_defaults(func=walk)
+    register_follow(sim)
 
 
 def parse_pose(text: str) -> tuple[float, float, float]:
@@ -128,4 +129,51 @@ def walk(args: argparse.Namespace) -> int:
             if k != "cycles":
                 print(f"{k}: {v}")
         sys.stdout.flush()
+    return 0
+
+
+def register_follow(sim: argparse._SubParsersAction) -> None:
+    f = sim.add_parser("follow", help="closed-loop road following in lockstep: visual, tactile or fused")
+    f.add_argument("--controller", choices=["visual", "tactile", "fused"], required=True)
+    f.add_argument("--scenario", help="shipped scenario name (lid, false-positive) or scenario TOML file")
+    f.add_argument("--world", help="shipped world name or world TOML file (default: the scenario's)")
+    f.add_argument("--seconds", type=float, default=None, help="simulated time [s] (default: the scenario's, else 120)")
+    f.add_argument("--start", default=None, help="X,Y,HEADING_DEG start pose")
+    f.add_argument("--model", type=Path, default=None, help="terrain model (.skops; default: the shipped one)")
+    f.add_argument("--seed", type=int, default=None, help="simulator seed")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
+    f.add_argument("--plot", type=Path, help="draw the seed's Fig. 5.12 for this run into a PNG")
+    f.set_defaults(func=follow_cmd)
+
+
+def follow_cmd(args: argparse.Namespace) -> int:
+    from server.experiment import follow
+    from server.plots import plot_run
+    from server.scenario import load_scenario
+
+    if args.scenario is None and args.world is None:
+        raise ValueError("sim follow: give --world or --scenario")
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    if scenario is not None and args.world:
+        raise ValueError("sim follow: --world and --scenario exclude each other (a scenario names its world)")
+    start = parse_pose(args.start) if args.start else None
+    result, rt = follow(
+        args.controller,
+        world=args.world,
+        scenario=scenario,
+        seconds=args.seconds,
+        start=start,
+        model=args.model,
+        seed=args.seed,
+        settings=Settings.load(args.config),
+    )
+    if args.plot:
+        plot_run(result, rt.world, args.plot, title=f"{result['scenario'] or result['world']}: {args.controller}")
+        result["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            if k != "cycles":
+                print(f"{k}: {v}")
     return 0

@@ -43,7 +43,8 @@ class SceneOptions:
     camera_width: int = 320
     camera_height: int = 240
     camera_fovy_deg: float = 60.0
-    camera_pitch_deg: float = 25.0
+    camera_pitch_deg: float = 30.0
+    camera_mast_m: float = 0.2
     shadow_size: int = 1024
     visual_cell_m: float = 0.12
     timestep_s: float = 0.002
@@ -125,7 +126,11 @@ def _robot_xml(o: SceneOptions) -> str:
       </body>"""
         )
     p = np.deg2rad(o.camera_pitch_deg)
-    cam = f'<camera name="front" pos="0.15 0 0.035" xyaxes="0 -1 0 {np.sin(p):.5f} 0 {np.cos(p):.5f}" fovy="{o.camera_fovy_deg}"/>'
+    cam = (
+        f'<geom type="cylinder" fromto="0.11 0 0.02 0.11 0 {o.camera_mast_m:.3f}" size="0.006" mass="0.0001" rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0"/>'
+        f'<geom type="box" size="0.015 0.03 0.015" pos="0.125 0 {o.camera_mast_m:.3f}" mass="0.0001" rgba="0.05 0.05 0.05 1" contype="0" conaffinity="0"/>'
+        f'<camera name="front" pos="0.142 0 {o.camera_mast_m:.3f}" xyaxes="0 -1 0 {np.sin(p):.5f} 0 {np.cos(p):.5f}" fovy="{o.camera_fovy_deg}"/>'
+    )
     return f"""
     <body name="torso" pos="0 0 0.2">
       <freejoint name="root"/>

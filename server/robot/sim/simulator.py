@@ -62,6 +62,7 @@ class SimRobot:
             camera_height=s.camera.height,
             camera_fovy_deg=s.camera.fovy_deg,
             camera_pitch_deg=s.camera.pitch_deg,
+            camera_mast_m=s.camera.mast_m,
             shadow_size=s.sim.shadow_size,
             visual_cell_m=s.sim.visual_cell_m,
             timestep_s=s.sim.timestep_s,
@@ -144,8 +145,11 @@ class SimRobot:
         """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard)."""
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
+        from control.gait.tripod import neutral_stance
+        from server.lockstep import gait_params  # here: lockstep imports this module
+
         g = self.settings.gait
-        feet = self.geometry.neutral_feet(g.stance_radius_m, g.body_height_m)
+        feet = neutral_stance(gait_params(self.settings), self.geometry)
         q = self.geometry.ik(feet)
         d = self.data
         mujoco.mj_resetData(self.model, d)
