@@ -564,11 +564,12 @@ class Runtime:
         return self.controller
 
     def _command_for_next_cycle(self) -> tuple[float, float]:
-        """(speed, turn) the active controller asks for the next gait cycle."""
+        """(speed, turn) for the next gait cycle: the robot walks at a constant speed (§4.2.2) and
+        the active controller gives the turn rate (visual: ω of §4.3.3, 0 when no path is seen;
+        tactile: θ̇ of Eq. 4.3)."""
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
-            v, w = self._visual
-            return min(speed, v), w
+            return speed, self._visual[1]
         return speed, self.tactile.action
 
     async def _vision_loop(self) -> None:
