@@ -84,7 +84,7 @@ class Vision:
         kw = dict(
             theta_deg=self.theta_deg, blur_sigma=s.blur_sigma_px, blur_ksize=s.blur_ksize_px, threshold=s.threshold,
             tau=s.tau, invert=s.tau_invert, roi_width=s.roi_width_frac, roi_height=s.roi_height_frac,
-            roi_low_pct=s.roi_low_pct, roi_high_pct=s.roi_high_pct, roi_margin=s.roi_margin, open_px=s.open_px,
+            roi_outside=s.roi_outside, open_px=s.open_px, connected_to_roi=s.connected_to_roi,
         )
         kw.update(over)
         return IntrinsicParams(**kw)

@@ -7,15 +7,24 @@ Intrinsic pipeline (Alg. 4.3), on an RGB uint8 (H, W, 3) frame:
    line 13),
 3. histogram equalisation,
 4. threshold:
-   - ``"roi"`` (default, beyond the seed): road = equalised values inside the band
-     [P_lo - margin, P_hi + margin] of the percentiles of the bottom-centre region the robot stands
-     in front of (the assumption of the colour method, §4.3.1). The seed's fixed τ had to be set by
-     hand per scene (§5.3.2); this needs no per-scene value and works whichever side of τ the road
-     falls.
+   - ``"roi"`` (default, beyond the seed): road = |I - μ_R| <= k σ_R, with μ_R, σ_R the mean and
+     standard deviation of the invariant in the bottom-centre region the robot stands in front of
+     (the assumption of the colour method, §4.3.1) and k = 1/√p_out: by Chebyshev's inequality at
+     least 1 - p_out of the road's invariant lies in the band whatever its distribution (the
+     outlier bound of the seed's reference [1]; p_out = 5 %, the seed's tail fraction of Alg. 4.2).
+     The band is taken on the invariant itself, before equalisation: equalisation is monotone, so
+     a band on I *is* a band on the equalised image, but a width counted in equalised levels (a
+     fraction of the image's pixels) shrinks to nothing in invariant units exactly where the image
+     is dense (grey asphalt next to grey pavement) and changes with what else is in view. The
+     seed's fixed τ had to be set by hand per scene (§5.3.2); this needs no per-scene value and
+     works whichever side of τ the road falls. Step 3 is then skipped (it does not change the mask).
    - ``"fixed"`` (the seed): road = equalised value <= τ (the seed's road is the dark side, Fig. 4.2e
      shows the thresholded image inverted); ``invert=True`` takes the bright side,
 5. morphological opening (erosion then dilation) with an elliptic kernel of size ``open_px``,
-6. external contours found and redrawn filled: smooth road edges, holes closed.
+6. external contours found and redrawn filled: smooth road edges, holes closed. With
+   ``connected_to_roi`` (default) only the contours whose filled region reaches the bottom-centre
+   region are redrawn: the road the robot can walk on is connected to where it stands; blobs of a
+   road-like invariant elsewhere (walls, sky) are not its road.
 
 The result is uint8 (H, W), 1 road and 0 not road.
 """
@@ -43,10 +52,9 @@ class IntrinsicParams:
     invert: bool = False  # fixed τ: road is the bright side (> τ) instead of the dark side
     roi_width: float = 1 / 3  # bottom-centre region: fraction of the width
     roi_height: float = 1 / 6  # bottom-centre region: fraction of the height
-    roi_low_pct: float = 5.0  # lower percentile of the region's equalised invariant [%]
-    roi_high_pct: float = 95.0  # upper percentile [%]
-    roi_margin: float = 24.0  # widening of the band on each side [levels of 0..255]
+    roi_outside: float = 0.05  # Chebyshev bound p_out of the road's invariant outside the band: k = 1/√p_out
     open_px: int = 5  # size of the opening's elliptic kernel [px]; 0 = no opening
+    connected_to_roi: bool = True  # redraw only the contours reaching the bottom-centre region
 
 
 class IntrinsicDetector:
@@ -65,26 +73,33 @@ class IntrinsicDetector:
             else None
         )
 
-    def equalised(self, rgb: np.ndarray) -> np.ndarray:
-        """Steps 1-3: blurred, invariant, scaled to 0..255 and equalised, uint8 (H, W)."""
+    def invariant(self, rgb: np.ndarray) -> np.ndarray:
+        """Steps 1-2: blurred, invariant (Eq. 4.11), float32 (H, W), not scaled."""
         rgb = check_rgb(rgb)
         p = self.params
         if p.blur_sigma > 0:
             rgb = cv2.GaussianBlur(rgb, self._ksize, p.blur_sigma)
-        inv = invariant_fast(rgb, self._lut)
-        u8 = cv2.normalize(inv, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
-        return cv2.equalizeHist(u8)
+        return invariant_fast(rgb, self._lut)
+
+    def equalised(self, rgb: np.ndarray) -> np.ndarray:
+        """Steps 1-3: blurred, invariant, scaled to 0..255 and equalised, uint8 (H, W)."""
+        return equalise(self.invariant(rgb))
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray:
-        eq = self.equalised(rgb)
         p = self.params
         if p.threshold == "fixed":
-            binary = threshold_fixed(eq, p.tau, p.invert)
+            binary = threshold_fixed(self.equalised(rgb), p.tau, p.invert)
         elif p.threshold == "roi":
-            binary = threshold_roi(eq, p.roi_width, p.roi_height, p.roi_low_pct, p.roi_high_pct, p.roi_margin)
+            binary = threshold_roi(self.invariant(rgb), p.roi_width, p.roi_height, p.roi_outside)
         else:
             raise ValueError(f"threshold must be 'roi' or 'fixed', got {p.threshold!r}")
-        return clean(binary, self._kernel)
+        roi = bottom_centre(binary.shape, p.roi_width, p.roi_height) if p.connected_to_roi else None
+        return clean(binary, self._kernel, roi)
+
+
+def equalise(inv: np.ndarray) -> np.ndarray:
+    """Alg. 4.1 line 13 and Alg. 4.3 line 4: the invariant scaled to 0..255 over min..max, equalised."""
+    return cv2.equalizeHist(cv2.normalize(inv, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U))
 
 
 def threshold_fixed(eq: np.ndarray, tau: float, invert: bool = False) -> np.ndarray:
@@ -94,26 +109,43 @@ def threshold_fixed(eq: np.ndarray, tau: float, invert: bool = False) -> np.ndar
     return (eq <= tau).astype(np.uint8)
 
 
-def threshold_roi(
-    eq: np.ndarray, width_frac: float, height_frac: float, low_pct: float, high_pct: float, margin: float
-) -> np.ndarray:
-    """Adaptive threshold: 1 where eq lies in the bottom-centre region's percentile band ± margin."""
-    rows, cols = bottom_centre(eq.shape, width_frac, height_frac)
-    hist = cv2.calcHist([np.ascontiguousarray(eq[rows, cols])], [0], None, [256], [0, 256]).ravel()
-    cum = np.cumsum(hist)
-    lo = int(np.searchsorted(cum, cum[-1] * low_pct / 100.0, side="left"))
-    hi = int(np.searchsorted(cum, cum[-1] * high_pct / 100.0, side="left"))
-    lo_v = max(0.0, lo - margin)
-    hi_v = min(255.0, hi + margin)
-    return cv2.inRange(eq, lo_v, hi_v) // 255
+def threshold_roi(inv: np.ndarray, width_frac: float, height_frac: float, outside: float) -> np.ndarray:
+    """Adaptive threshold: 1 where |I - μ_R| <= σ_R / √outside, μ_R, σ_R of the bottom-centre region.
+
+    Chebyshev: P(|X - μ| >= k σ) <= 1/k², so with k = 1/√outside at least 1 - outside of the
+    region's invariant is inside the band, for any distribution. A constant region (σ_R = 0) gives
+    the pixels of exactly that value.
+    """
+    if not 0 < outside <= 1:
+        raise ValueError(f"roi_outside must be in (0, 1], got {outside}")
+    rows, cols = bottom_centre(inv.shape, width_frac, height_frac)
+    mean, std = cv2.meanStdDev(np.ascontiguousarray(inv[rows, cols]))
+    mu, half = float(mean[0, 0]), float(std[0, 0]) / np.sqrt(outside)
+    return cv2.inRange(inv, mu - half, mu + half) // 255
 
 
-def clean(binary: np.ndarray, kernel: np.ndarray | None) -> np.ndarray:
-    """Alg. 4.3 lines 6-8: opening, then the external contours redrawn filled; uint8 0/1."""
+def clean(binary: np.ndarray, kernel: np.ndarray | None, roi: tuple[slice, slice] | None = None) -> np.ndarray:
+    """Alg. 4.3 lines 6-8: opening, then the external contours redrawn filled; uint8 0/1.
+
+    ``roi`` (row and column slices): redraw only the contours whose filled region reaches it.
+    """
     if kernel is not None:
         binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, kernel)
     contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out = np.zeros_like(binary)
+    if contours and roi is not None:
+        contours = [c for c in contours if _reaches(c, roi)]
     if contours:
         cv2.drawContours(out, contours, -1, 1, thickness=cv2.FILLED)
     return out
+
+
+def _reaches(contour: np.ndarray, roi: tuple[slice, slice]) -> bool:
+    """Whether the filled ``contour`` has a pixel in the rectangle ``roi`` (row, column slices)."""
+    rows, cols = roi
+    x, y, w, h = cv2.boundingRect(contour)
+    if x >= cols.stop or x + w <= cols.start or y >= rows.stop or y + h <= rows.start:
+        return False
+    canvas = np.zeros((rows.stop - rows.start, cols.stop - cols.start), np.uint8)
+    cv2.drawContours(canvas, [contour], -1, 1, thickness=cv2.FILLED, offset=(-cols.start, -rows.start))
+    return bool(canvas.any())

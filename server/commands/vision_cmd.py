@@ -155,7 +155,8 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.intrinsic import calibrate_theta, invariant_fast
     from perception.vision.path import find_path
-    from perception.vision.pipeline import IntrinsicDetector, clean, threshold_roi, threshold_fixed
+    from perception.vision.image import bottom_centre
+    from perception.vision.pipeline import IntrinsicDetector, clean, equalise, threshold_roi, threshold_fixed
     from perception.vision.synthetic import render
     from server.vision_models import Vision
 
@@ -203,13 +204,13 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
     inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
-    u8 = stage("scale", lambda: cv2.normalize(inv, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U))
-    eq = stage("equalise", lambda: cv2.equalizeHist(u8))
-    if p.threshold == "roi":
-        binary = stage("threshold", lambda: threshold_roi(eq, p.roi_width, p.roi_height, p.roi_low_pct, p.roi_high_pct, p.roi_margin))
+    if p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
+        binary = stage("threshold", lambda: threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside))
     else:
+        eq = stage("scale_equalise", lambda: equalise(inv))
         binary = stage("threshold", lambda: threshold_fixed(eq, p.tau, p.invert))
-    mask = stage("open_contours", lambda: clean(binary, det._kernel))
+    roi = bottom_centre(binary.shape, p.roi_width, p.roi_height) if p.connected_to_roi else None
+    mask = stage("open_contours", lambda: clean(binary, det._kernel, roi))
     path = stage("path", lambda: find_path(mask, vs.eps_max_px, vs.delta_max_rows, vs.w_min_px, vs.search_mode))
     stage("steering", lambda: steering(path, vs.c_omega_rad_s, vs.c_v_m_s))
     stage("colour_lookup", lambda: colour_mask(rgb, table))

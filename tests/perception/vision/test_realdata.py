@@ -32,6 +32,12 @@ def test_theta_per_camera_is_away_from_the_quantisation_angles(rows):
     assert thetas["umich_curly"] not in (60.0, 120.0)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: intrinsic IoU below colour on the shadowed developer images, see docs/vision.md")
 def test_intrinsic_beats_colour_on_shadowed_images(rows):
+    # issue 3, must reach: on the shadowed photographs the intrinsic mask beats the colour mask
     assert mean(rows, "intrinsic", True) > mean(rows, "colour", True)
+
+
+def test_intrinsic_not_worse_on_the_sunny_shadowed_sidewalks(rows):
+    # the UMich campus frames: strong tree / person shadows across concrete and asphalt
+    umich = [r for r in rows if r["source"] == "umich_curly" and r["has_path"]]
+    assert np.mean([r["intrinsic"] for r in umich]) > np.mean([r["colour"] for r in umich])
