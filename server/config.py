@@ -75,7 +75,9 @@ class GaitSettings(_Section):
         50.0, gt=0, description="Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)"
     )
     stand_s: float = Field(1.5, ge=0, description="Standing time before walking, for e_threshold calibration [s]")
-    default_speed_m_s: float = Field(0.045, ge=0, description="Forward speed in autonomous modes [m/s]")
+    default_speed_m_s: float = Field(
+        0.03, ge=0, description="Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
+    )
 
 
 class SimSettings(_Section):
