@@ -321,7 +321,7 @@ class Settings(BaseSettings):
         dotenv_settings: PydanticBaseSettingsSource,
         file_secret_settings: PydanticBaseSettingsSource,
     ) -> tuple[PydanticBaseSettingsSource, ...]:
-        path = os.environ.get("HEXROAD_CONFIG")
+        path = settings_cls.model_config.get("toml_file") or os.environ.get("HEXROAD_CONFIG")
         sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
         if path:
             sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
@@ -342,8 +342,9 @@ class Settings(BaseSettings):
             raise ConfigError(f"{path}: cannot read settings file: {e.strerror}") from None
         except tomllib.TOMLDecodeError as e:
             raise ConfigError(f"{path}: malformed TOML: {e}") from None
-        merged = _deep_merge(data, overrides)
-        return _validated(lambda: cls(**merged), str(path))
+        del data  # parsed here for the error message; the TOML source below reads it under the environment
+        from_file = type(cls.__name__, (cls,), {"model_config": {**cls.model_config, "toml_file": str(path)}})
+        return _validated(lambda: from_file(**overrides), str(path))
 
 
 class ConfigError(ValueError):
@@ -357,13 +358,6 @@ def _validated(make: Any, where: str) -> Settings:
         err = e.errors()[0]
         field = ".".join(str(p) for p in err["loc"])
         raise ConfigError(f"{where}: {field}: {err['msg']}") from None
-
-
-def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
 
 
 def parameter_table() -> str:
