@@ -60,6 +60,9 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--world", help="shipped world name or a world TOML file (default: service.world, park-curved)")
     p.add_argument("--seed", type=int, help="simulator seed (default: sim.seed)")
+    p.add_argument("--serial", metavar="DEV", help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
+                   "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)")
+    p.add_argument("--camera", metavar="SRC", help="with --serial: USB camera index or path, e.g. 0 or /dev/video0 (default: none, tactile steers)")
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -196,6 +199,15 @@ def _settings_and_runtime(args: argparse.Namespace) -> tuple[Settings, Any]:
     from server.runtime import Runtime
 
     settings = Settings.load(getattr(args, "config", None) or os.environ.get("HEXROAD_CONFIG"))
+    port = getattr(args, "serial", None) or settings.bus.port
+    if port:  # the real robot (or `hexroad sim bus`): server/robot/hardware.py
+        from server.robot.hardware import runtime_for_serial
+        from server.robot.interfaces import ServoBusError
+
+        try:
+            return settings, runtime_for_serial(port, settings, getattr(args, "camera", None))
+        except ServoBusError as e:
+            raise OSError(str(e)) from None  # one line for the user, as for any device error
     world = args.world or settings.service.world
     rt = Runtime.for_sim(world, settings, lockstep=False, seed=args.seed)
     return settings, rt
