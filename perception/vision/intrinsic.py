@@ -144,9 +144,9 @@ def entropy_curve_exact(
     return np.array([entropy(chis[:, 0] * np.cos(a) + chis[:, 1] * np.sin(a)) for a in t])
 
 
-LEVELS = 16384  # quantisation of the invariant for the fast entropy (see entropy_curve)
-_MIN_H = 8.0  # Scott's bin must span at least this many levels, else zoom in
-_ZOOMS = 3
+LEVELS = 4096  # quantisation of the invariant for the fast entropy (see entropy_curve)
+_MIN_H = 16.0  # Scott's bin must span at least this many levels, else that angle is redone finer
+_STRIDE = 127  # every 127th pixel (prime: not aligned with image rows) estimates the level range
 _LOG3 = np.ascontiguousarray(np.repeat(_LOG.astype(np.float32)[:, None, None], 3, axis=2))
 _U32 = U.astype(np.float32)
 
@@ -154,27 +154,6 @@ _U32 = U.astype(np.float32)
 def chi_fast(rgb: np.ndarray) -> np.ndarray:
     """χ = U log R (= U ρ, Eq. 3.9) as float32 (H, W, 2), by a log lookup table and cv2.transform."""
     return cv2.transform(cv2.LUT(check_rgb(rgb), _LOG3), _U32)
-
-
-def _hull(pts: np.ndarray) -> np.ndarray:
-    """Vertices (M, 2) float64 of the convex hull of ``pts`` (N, 2) float32.
-
-    Akl-Toussaint: the points extreme in 8 directions span an octagon; points strictly inside it
-    cannot be hull vertices, the rest go to cv2.convexHull.
-    """
-    a = np.deg2rad(np.arange(0, 360, 45))
-    d = np.stack([np.cos(a), np.sin(a)], axis=1).astype(np.float32)
-    ext = pts[np.argmax(pts @ d.T, axis=0)].astype(np.float64)  # counter-clockwise
-    e0, e1 = ext, np.roll(ext, -1, axis=0)
-    normal = np.stack([-(e1[:, 1] - e0[:, 1]), e1[:, 0] - e0[:, 0]], axis=1)  # inward, CCW polygon
-    keep = np.linalg.norm(normal, axis=1) > 0
-    normal, off = normal[keep], -(normal[keep] * e0[keep]).sum(axis=1)
-    if len(normal) >= 3:
-        inside = ((pts @ normal.T.astype(np.float32)) + off.astype(np.float32) > 1e-6).all(axis=1)
-        cand = np.concatenate([pts[~inside], ext.astype(np.float32)])
-    else:
-        cand = pts
-    return cv2.convexHull(np.ascontiguousarray(cand, dtype=np.float32)).reshape(-1, 2).astype(np.float64)
 
 
 def entropy_curve(
@@ -186,79 +165,130 @@ def entropy_curve(
     """Entropy [bit] of the invariant of all ``images`` pooled, per angle (Alg. 4.2), fast.
 
     Same definition as ``entropy_curve_exact`` with one declared approximation: for each angle the
-    invariant is rounded to one of ``levels`` (16384) levels spanning its exact [min, max] (found
-    from the convex hull of χ); when Scott's bin then spans fewer than 8 levels (outliers stretch
-    the range), the levels are spread again over the inlier range only, up to 3 times, so that a
-    level is always <= 1/8 of a Scott bin;
-    the tail cut, σ and the Scott histogram are then computed from the level histogram by
-    cumulative sums, the boundary level of each tail being split so that exactly floor(0.05·n)
-    pixels are cut. Every pixel counts: nothing is subsampled. On the road photographs the curve
-    agrees with the exact one to ~1e-3 bit (tests/perception/vision/test_intrinsic.py).
+    invariant is rounded to one of ``levels`` (4096) levels, so that a level is at most 1/16 of a
+    Scott bin. Every pixel counts in every histogram: nothing is subsampled. Steps:
+
+    1. the level range of every angle at once: the χ of every 127th pixel times the (2, A) matrix
+       of directions (cos θ, sin θ), and per angle its 2.5 % and 97.5 % values (np.partition)
+       widened by a tenth of their distance on each side: the 5 % tails cut by Alg. 4.2 reach
+       beyond it, the inliers do not;
+    2. per angle, all pixels projected and rounded to the levels (cv2.addWeighted to uint16, values
+       outside the range saturating at the end levels) and counted (cv2.calcHist): (A, L) counts;
+    3. all angles at once on the (A, L) counts: cumulative sums, the tail cut of exactly
+       floor(0.05·n) pixels at each end (the boundary level split), the inliers' σ, Scott's h;
+       then per angle the Scott histogram from the cumulative counts and H.
+
+    An angle whose cut reaches a saturated end level (the estimated range was too narrow) or whose
+    Scott bin spans fewer than 16 levels is redone over its exact inlier range (found from the first
+    pass) until neither holds, so the result never depends on the estimate. On the road
+    photographs the curve agrees with the exact one to ~1e-3 bit (tests/perception/vision/test_intrinsic.py).
     """
     if isinstance(images, np.ndarray):
         images = [images]
-    chis = [chi_dithered(im, seed) for im in images]
-    c1 = np.ascontiguousarray(np.concatenate([c[..., 0].reshape(-1) for c in chis]))[None, :]
-    c2 = np.ascontiguousarray(np.concatenate([c[..., 1].reshape(-1) for c in chis]))[None, :]
-    n_all = c1.shape[1]
+    chis = np.concatenate([chi_dithered(im, seed).reshape(-1, 2) for im in images])
+    c1 = np.ascontiguousarray(chis[:, 0])[None, :]
+    c2 = np.ascontiguousarray(chis[:, 1])[None, :]
+    n_all = chis.shape[0]
     k = int(np.floor(TAIL * n_all))
     n = n_all - 2 * k
-    out = np.zeros(len(angles))
-    if n < 2:
+    t = np.deg2rad(np.asarray(angles, dtype=np.float64))
+    out = np.zeros(len(t))
+    if n < 2 or len(t) == 0:
         return out
-    hull = _hull(np.concatenate([c.reshape(-1, 2) for c in chis]))
-    lv = np.arange(levels, dtype=np.float64)
-    for i, a in enumerate(np.deg2rad(np.asarray(angles, dtype=np.float64))):
-        ca, sa = float(np.cos(a)), float(np.sin(a))
-        proj = hull @ (ca, sa)
-        mn, mx = float(proj.min()), float(proj.max())
-        if mx - mn <= 1e-9:
-            continue
-        for zoom in range(_ZOOMS + 1):
-            s = (levels - 1) / (mx - mn)
-            q = cv2.addWeighted(c1, ca * s, c2, sa * s, -mn * s, dtype=cv2.CV_16U)
-            hist = cv2.calcHist([q], [0], None, [levels], [0, levels]).ravel()
-            e, lo, hi, h = _entropy_from_levels(hist, lv, k, n, _MIN_H if zoom < _ZOOMS else 0.0)
-            if e == e:  # not NaN: fine enough
-                break
-            # zoom in on the inlier levels; values outside saturate at levels 0 / L-1 and stay in the tails
-            mn, mx = mn + (lo - 1) / s, mn + (hi + 1) / s
-        out[i] = e
+    cos, sin = np.cos(t), np.sin(t)
+    # 1. level range per angle from a strided sample: one matrix product, one partition
+    sample = chis[:: _STRIDE] if n_all >= 40 * _STRIDE else chis
+    proj = np.stack([cos, sin]).T.astype(np.float32) @ sample.T  # (A, m), one row per angle
+    m = proj.shape[1]
+    i_lo, i_hi = int(0.025 * (m - 1)), int(np.ceil(0.975 * (m - 1)))
+    part = np.partition(proj, (i_lo, i_hi), axis=1)
+    q_lo, q_hi = part[:, i_lo].astype(np.float64), part[:, i_hi].astype(np.float64)
+    span = np.maximum(q_hi - q_lo, 1e-6)
+    mn, mx = q_lo - 0.1 * span, q_hi + 0.1 * span
+    # 2. one histogram per angle over all pixels
+    hists = _level_hists(c1, c2, cos, sin, mn, mx, levels)
+    # 3. all angles at once
+    e, lo, hi, h = _entropy_from_levels(hists, k, n)
+    redo = (lo <= 0) | (hi >= levels - 1) | (h < _MIN_H)
+    redo &= h > 0  # constant inliers: H = 0 whatever the range
+    out[:] = e
+    for _ in range(8):  # zoom in: each pass spreads the levels over the inlier range only
+        idx = np.flatnonzero(redo)
+        if idx.size == 0:
+            break
+        s = (levels - 1) / (mx[idx] - mn[idx])
+        mn2 = mn[idx] + (lo[idx] - 1) / s
+        mx2 = mn[idx] + (hi[idx] + 1) / s
+        whole = (lo[idx] <= 0) | (hi[idx] >= levels - 1)  # saturated: the whole exact range first
+        if whole.any():
+            ext = proj_range(c1, c2, cos[idx[whole]], sin[idx[whole]])
+            mn2[whole], mx2[whole] = ext
+        mn[idx], mx[idx] = mn2, mx2
+        hh = _level_hists(c1, c2, cos[idx], sin[idx], mn2, mx2, levels)
+        e2, lo2, hi2, h2 = _entropy_from_levels(hh, k, n)
+        out[idx], lo[idx], hi[idx], h[idx] = e2, lo2, hi2, h2
+        redo[:] = False
+        redo[idx] = (((lo2 <= 0) | (hi2 >= levels - 1)) & ~whole) | (h2 < _MIN_H)
+        redo[idx] &= h2 > 0
     return out
 
 
-def _entropy_from_levels(
-    hist: np.ndarray, levels: np.ndarray, k: int, n: int, min_h: float = 0.0
-) -> tuple[float, int, int, float]:
-    """Alg. 4.2 on a histogram over integer levels: cut k counts at each end, Scott bins, entropy.
+def proj_range(c1: np.ndarray, c2: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact min and max of c1 cos θ + c2 sin θ per angle (float64 arrays), padded by a relative 1e-6."""
+    lo, hi = np.empty(len(cos)), np.empty(len(cos))
+    for i, (ca, sa) in enumerate(zip(cos, sin)):
+        v = cv2.addWeighted(c1, float(ca), c2, float(sa), 0.0)
+        a, b, _, _ = cv2.minMaxLoc(v)
+        pad = 1e-6 * max(b - a, 1e-9)
+        lo[i], hi[i] = a - pad, b + pad
+    return lo, hi
+
+
+def _level_hists(
+    c1: np.ndarray, c2: np.ndarray, cos: np.ndarray, sin: np.ndarray, mn: np.ndarray, mx: np.ndarray, levels: int
+) -> np.ndarray:
+    """(A, levels) float64 counts of round((c1 cos θ + c2 sin θ - mn) · (levels-1)/(mx - mn)), saturated."""
+    out = np.empty((len(cos), levels))
+    total = c1.shape[1]
+    for i in range(len(cos)):
+        sc = (levels - 1) / (mx[i] - mn[i])
+        q = cv2.addWeighted(c1, float(cos[i] * sc), c2, float(sin[i] * sc), float(-mn[i] * sc), dtype=cv2.CV_16U)
+        out[i] = cv2.calcHist([q], [0], None, [levels], [0, levels]).ravel()
+        out[i, -1] += total - out[i].sum()  # calcHist leaves out the levels above the range: they saturate
+    return out
+
+
+def _entropy_from_levels(hists: np.ndarray, k: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Alg. 4.2 on histograms over integer levels, one row per angle: cut k at each end, Scott bins, H.
 
     F(l) = number of inliers on levels < l = clip(C(l-1) - k, 0, n), with C the cumulative
     histogram; a Scott bin [j h, (j+1) h) (h in levels, from the first inlier level) holds
-    F(ceil((j+1) h)) - F(ceil(j h)) inliers. Returns (H, first inlier level, last inlier level, h);
-    H is NaN when h < ``min_h`` (the levels are too coarse: the caller zooms in).
+    F(ceil((j+1) h)) - F(ceil(j h)) inliers. Returns per row (H, first inlier level, last inlier
+    level, h); h = 0 and H = 0 when the inliers are constant.
     """
-    cum = np.cumsum(hist, dtype=np.float64)
-    total = cum[-1]
-    lo = int(np.searchsorted(cum, k, side="right"))  # first level with an inlier
-    hi = int(np.searchsorted(cum, total - k, side="left"))  # last level with an inlier
-    if hi <= lo:
-        return 0.0, lo, hi, np.inf
-    f = np.clip(cum[lo - 1 : hi + 1] - k if lo > 0 else np.concatenate([[0.0], cum[: hi + 1]]) - k, 0, n)
-    w = np.diff(f)  # inlier count per level lo..hi
-    lv = levels[: hi - lo + 1]
+    a, L = hists.shape
+    f = np.zeros((a, L + 1))  # F(0..L)
+    np.cumsum(hists, axis=1, out=f[:, 1:])
+    total = f[:, -1:].copy()
+    lo = np.argmax(f[:, 1:] > k, axis=1)  # first level with an inlier
+    hi = np.argmax(f[:, 1:] >= total - k, axis=1)  # last level with an inlier
+    f -= k
+    np.clip(f, 0, n, out=f)
+    w = np.diff(f, axis=1)  # inliers per level
+    lv = np.arange(L, dtype=np.float64)
     mean = (w @ lv) / n
-    var = (w @ lv**2) / n - mean**2
-    if var <= 1e-12:
-        return 0.0, lo, hi, np.inf
-    h = SCOTT * np.sqrt(var) * n ** (-1.0 / 3.0)  # in levels
-    if h < min_h:
-        return float("nan"), lo, hi, h
-    nb = int(np.floor((hi - lo) / h)) + 1
-    edges = np.minimum(np.ceil(np.arange(nb + 1) * h - 1e-9).astype(np.int64), hi - lo + 1)
-    edges[-1] = hi - lo + 1
-    counts = np.diff(f[edges])
-    p = counts[counts > 0] / n
-    return float(-(p * np.log2(p)).sum()), lo, hi, h
+    var = np.maximum((w @ lv**2) / n - mean**2, 0.0)
+    h = SCOTT * np.sqrt(var) * n ** (-1.0 / 3.0)
+    h[(hi <= lo) | (var <= 1e-12)] = 0.0
+    e = np.zeros(a)
+    for i in np.flatnonzero(h > 0):
+        nb = int(np.floor((hi[i] - lo[i]) / h[i])) + 1
+        edges = lo[i] + np.minimum(np.ceil(np.arange(nb + 1) * h[i] - 1e-9).astype(np.int64), hi[i] - lo[i] + 1)
+        edges[-1] = hi[i] + 1
+        counts = np.diff(f[i, edges])
+        p = counts[counts > 0] / n
+        e[i] = -(p * np.log2(p)).sum()
+    return e, lo, hi, h
 
 
 def calibrate_theta(
