@@ -10,13 +10,24 @@ much as the standing error at our lay-down speed, which the seed's slower descen
 with the present positions it read (the joints ``reads_needed`` asked for) and sends the goals it
 returns; the gait never knows whether it drives the simulator or the real robot.
 
-Body motion per half cycle: advance ``a`` and yaw ``dpsi`` from the commanded speed and turn rate
+Body motion per half cycle: a step ``a`` and a yaw ``dpsi`` from the commanded speed and turn rate
 (latched at the start of a cycle, so "commanded per cycle"), a = v T_half, dpsi = ω T_half, with
-T_half the nominal duration of a half cycle. Eq. 2.28 re-centres the body over its feet; we add
-half the commanded advance so that the stride is symmetric about the neutral stance, and the yaw,
-which Eq. 2.28 does not have. A swinging leg is placed where it will stand 1.5 half-steps ahead
-(swing targets M^{3/2} n_i), so that in steady state every foot sweeps [-a/2, +a/2] around its
-neutral foothold between levellings.
+T_half the nominal duration of a half cycle, clipped to max_step_m and max_turn_deg. A swinging leg
+is placed 1.5 steps ahead of its neutral foothold, turned by dpsi; BL re-centres the body over its
+feet (Eq. 2.28) and adds half a step and the yaw, which Eq. 2.28 does not have (so the body turns
+dpsi per half cycle and each foot sweeps [-dpsi, +dpsi] of yaw about its neutral foothold; the
+first version turned the target by 1.5 dpsi, which biased every stance by +dpsi/2 in a turn). In
+steady state (straight walking) the re-centring moves the body 5a/6 and the extra half step a/2,
+so the body advances 4a/3 per half cycle and every foot sweeps [-7a/6, +3a/2] around its neutral
+foothold (touch-down at +3a/2, after the next levelling +a/6, lift-off at -7a/6).
+
+The neutral stance (``neutral_stance``): each foot ``stance_radius_m`` from its coxa pivot along the
+mount yaw, the front and rear feet then moved outward along x until the whole stride is reachable
+with the foot lifted to 1.5 lift heights. Along the mount yaw the front and rear feet come close to
+their pivots at the inner end of the stride (front legs at lift-off, rear legs at touch-down); with
+the foot lifted the knee would have to bend past its 145° limit there. A swing whose lifted targets
+would still be out of reach (sharp turns, feet on bumps) has its step and yaw scaled down for that
+half cycle (``_fit_command``), so that ``unreachable`` counts only what the ground forced.
 """
 
 from __future__ import annotations
@@ -103,6 +114,46 @@ def _rotz(a: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+#: Stride ends relative to the neutral foothold, in steps a (steady state, see the module docstring).
+STRIDE_BACK, STRIDE_FRONT = -7.0 / 6.0, 1.5
+#: Yaw of the swing target and of the lift-off point, in half-cycle yaws dpsi: nothing re-centres
+#: the body's heading (Eq. 2.28 has no yaw), so each foot sweeps [-dpsi, +dpsi] about its neutral foothold.
+YAW_BACK, YAW_FRONT = -1.0, 1.0
+#: Head-room the stance keeps: the stride must be reachable with the foot this many lift heights up.
+_STANCE_LIFT_FACTOR = 1.5
+_STANCE_SHIFT_STEP_M = 0.001
+
+
+def _reaches(geo: LegGeometry, leg: int, p: np.ndarray) -> bool:
+    try:
+        geo.leg_ik(leg, p)
+        return True
+    except UnreachableError:
+        return False
+
+
+def neutral_stance(params: GaitParams, geometry: LegGeometry = LegGeometry()) -> np.ndarray:
+    """The neutral footholds (6, 3) [m] in the body frame: each foot ``stance_radius_m`` from its
+    pivot along the mount yaw, ``body_height_m`` below, the front and rear feet moved outward along
+    x by the least shift that makes the straight stride [-7a/6, +3a/2] (a = max_step_m) reachable
+    with the foot 1.5 lift heights up (the knee's 145° limit binds where the foot is near its pivot)."""
+    feet = geometry.neutral_feet(params.stance_radius_m, params.body_height_m)
+    a = params.max_step_m
+    up = np.array([0.0, 0.0, _STANCE_LIFT_FACTOR * params.lift_height_m])
+    for leg in range(6):
+        x0 = geometry.mounts[leg][0]
+        if abs(x0) < 1e-9:
+            continue
+        out = np.sign(x0)
+        for k in range(int(0.1 / _STANCE_SHIFT_STEP_M)):
+            n = feet[leg] + np.array([out * k * _STANCE_SHIFT_STEP_M, 0.0, 0.0])
+            ends = [n + up + np.array([f * a, 0.0, 0.0]) for f in np.linspace(STRIDE_BACK, STRIDE_FRONT, 9)]
+            if all(_reaches(geometry, leg, p) for p in ends):
+                feet[leg] = n
+                break
+    return feet
+
+
 class TripodGait:
     """The adaptive tripod gait as a state machine over servo ticks."""
 
@@ -117,7 +168,7 @@ class TripodGait:
         self.geo = geometry
         self.center = center_tick
         self.signs = np.ones(18) if signs is None else np.asarray(signs, dtype=float)
-        self.neutral = geometry.neutral_feet(params.stance_radius_m, params.body_height_m)
+        self.neutral = neutral_stance(params, geometry)
         self.feet = self.neutral.copy()  # commanded feet in the body frame
         self.contact = np.ones(6, dtype=bool)
         self.stage = Stage.STAND
@@ -262,6 +313,7 @@ class TripodGait:
         T = self.p.half_cycle_s
         a = float(np.clip(v * T, -self.p.max_step_m, self.p.max_step_m))
         yaw = float(np.clip(w * T, -np.deg2rad(self.p.max_turn_deg), np.deg2rad(self.p.max_turn_deg)))
+        a, yaw = self._fit_command(triple, a, yaw)
         h = _Half(triple=triple, phase0=phase0, advance=a, yaw=yaw, t0=t)
         h.start = self.feet.copy()
         # BL: level over the footholds (Eq. 2.20-2.28), then half the advance and the yaw.
@@ -272,8 +324,33 @@ class TripodGait:
         self.contact[:] = True
 
     def _swing_target(self, leg: int, h: _Half) -> np.ndarray:
-        n = self.neutral[leg]
-        return _rotz(1.5 * h.yaw) @ n + np.array([1.5 * h.advance, 0.0, 0.0])
+        return self._target(leg, h.advance, h.yaw)
+
+    def _target(self, leg: int, advance: float, yaw: float) -> np.ndarray:
+        """Swing target: the neutral foothold turned by the half cycle's yaw and 1.5 steps ahead."""
+        return _rotz(YAW_FRONT * yaw) @ self.neutral[leg] + np.array([STRIDE_FRONT * advance, 0.0, 0.0])
+
+    def _fit_command(self, triple: tuple[int, ...], a: float, yaw: float) -> tuple[float, float]:
+        """Scale step and yaw down (together, so the path keeps its curvature) until every leg of the
+        swinging triple reaches its swing target and its lift-off point with the foot lifted."""
+        up = np.array([0.0, 0.0, self.p.lift_height_m])
+
+        def fits(k: float) -> bool:
+            for leg in triple:
+                tgt = self._target(leg, k * a, k * yaw)
+                # Lift-off in steady state: the other end of the stride.
+                lift = _rotz(YAW_BACK * k * yaw) @ self.neutral[leg] + np.array([STRIDE_BACK * k * a, 0.0, 0.0]) + up
+                if not (_reaches(self.geo, leg, tgt + up) and _reaches(self.geo, leg, tgt) and _reaches(self.geo, leg, lift)):
+                    return False
+            return True
+
+        if fits(1.0):
+            return a, yaw
+        lo, hi = 0.0, 1.0
+        for _ in range(10):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+        return lo * a, lo * yaw
 
     def _walk(self, t: float, present: dict[int, float]) -> GaitCycle | None:
         h = self._half
