@@ -49,8 +49,8 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     )
     _common(b)
     b.add_argument("--seconds", type=float, default=30.0, help="measured time [s] (default 30)")
-    b.add_argument("--clients", type=int, default=3, help="dashboard (viser websocket) clients (default 3)")
-    b.add_argument("--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20)")
+    b.add_argument("--clients", type=int, default=3, help="dashboard (viser websocket) clients (default 3; 0 with --poll-hz 0 --no-rerun: the baseline)")
+    b.add_argument("--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20; 0 = none)")
     b.add_argument("--walk", action="store_true", default=True, help=argparse.SUPPRESS)
     b.add_argument("--no-rerun", action="store_true", help="without the rerun logger and its gRPC server")
     b.add_argument("--json", action="store_true", help="print JSON")
@@ -62,7 +62,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="simulator seed (default: sim.seed)")
     p.add_argument("--serial", metavar="DEV", help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
                    "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)")
-    p.add_argument("--camera", metavar="SRC", help="with --serial: USB camera index or path, e.g. 0 or /dev/video0 (default: none, tactile steers)")
+    p.add_argument("--camera", metavar="SRC", default="auto",
+                   help="with --serial: USB camera index or path, e.g. 0 or /dev/video0; 'none' = no camera, tactile steers "
+                   "(default: /dev/video0 when it exists, else none)")
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -205,12 +207,21 @@ def _settings_and_runtime(args: argparse.Namespace) -> tuple[Settings, Any]:
         from server.robot.interfaces import ServoBusError
 
         try:
-            return settings, runtime_for_serial(port, settings, getattr(args, "camera", None))
+            return settings, runtime_for_serial(port, settings, _camera_source(getattr(args, "camera", "auto")))
         except ServoBusError as e:
             raise OSError(str(e)) from None  # one line for the user, as for any device error
     world = args.world or settings.service.world
     rt = Runtime.for_sim(world, settings, lockstep=False, seed=args.seed)
     return settings, rt
+
+
+def _camera_source(arg: str | None) -> str | None:
+    """--camera: 'auto' = /dev/video0 if present, 'none' = no camera, else the index or path given."""
+    if arg is None or arg.lower() in ("none", "off", ""):
+        return None
+    if arg == "auto":
+        return "/dev/video0" if os.path.exists("/dev/video0") else None
+    return arg
 
 
 def _print_ready(links: dict[str, str]) -> None:
@@ -269,7 +280,7 @@ _CLIENTS = textwrap.dedent(
     async def main():
         out = [0] * n
         lat = []
-        await asyncio.gather(*(viewer(i, out) for i in range(n)), poller(lat))
+        await asyncio.gather(*(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)]))
         lat.sort()
         p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else None
         print(json.dumps({"bytes_per_client": out, "polls": len(lat), "rest_p50_ms": p(0.5), "rest_p99_ms": p(0.99)}))
