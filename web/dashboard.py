@@ -39,6 +39,7 @@ TERRAIN_COLOURS: dict[str, tuple[int, int, int]] = {
 TERRAIN_LEVEL = {"On": 0.0, "Off_left": 1.0, "Off_right": -1.0, "Off": 2.0}
 FAULT_CHOICES = ("lens_covered", "darkness", "overexposure", "no_frames")
 PUSH_DEG = 30.0
+_XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not a date
 
 
 def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
@@ -144,7 +145,11 @@ class Dashboard:
     def start(self) -> int:
         import viser
 
-        self.server = viser.ViserServer(host=self.host, port=self.requested_port, label="hexroad", verbose=False)
+        import contextlib
+        import sys
+
+        with contextlib.redirect_stdout(sys.stderr):  # viser's URL banner: keep stdout for JSON and our own lines
+            self.server = viser.ViserServer(host=self.host, port=self.requested_port, label="hexroad", verbose=False)
         self._build()
         self._thread = threading.Thread(target=self._loop, name="dashboard", daemon=True)
         self._thread.start()
@@ -195,8 +200,8 @@ class Dashboard:
         def _(client: Any) -> None:
             snap = rt.snapshot()
             x, y, yaw = snap.pose if snap.pose is not None else (0.0, 0.0, 0.0)
-            client.camera.position = (x - 2.6 * math.cos(yaw), y - 2.6 * math.sin(yaw) - 0.8, 1.7)
-            client.camera.look_at = (x + 0.8 * math.cos(yaw), y + 0.8 * math.sin(yaw), 0.0)
+            client.camera.position = (x - 1.5 * math.cos(yaw) + 0.5 * math.sin(yaw), y - 1.5 * math.sin(yaw) - 0.5 * math.cos(yaw), 0.9)
+            client.camera.look_at = (x + 0.6 * math.cos(yaw), y + 0.6 * math.sin(yaw), 0.0)
             client.camera.up_direction = (0.0, 0.0, 1.0)
 
         @srv.on_client_disconnect
@@ -206,6 +211,11 @@ class Dashboard:
 
         gui = srv.gui
         gui.add_markdown("**hexroad** — road following by vision and touch" + (f" · [teleop page]({self.teleop_url})" if self.teleop_url else ""))
+        legend = " ".join(
+            f'<span style="display:inline-block;width:.8em;height:.8em;background:rgb{c};margin:0 .25em 0 .6em;border-radius:2px"></span>{k}'
+            for k, c in TERRAIN_COLOURS.items()
+        )
+        gui.add_html(f'<div style="font-size:0.85em;padding:0 0 .3em .2em">track by predicted terrain:{legend}</div>')
         with gui.add_folder("Controls"):
             b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
@@ -244,7 +254,7 @@ class Dashboard:
                 self._set_drive((0.8 * v * lim[0], 0.8 * w * lim[1]))
 
         if getattr(rt, "is_sim", False):
-            with gui.add_folder("Simulation"):
+            with gui.add_folder("Simulation", expand_by_default=False):
                 fault = gui.add_dropdown("Fault", list(FAULT_CHOICES), initial_value="lens_covered")
                 secs = gui.add_number("Seconds (0 = until cleared)", 0.0, min=0.0, max=600.0, step=1.0)
                 b_fault = gui.add_button("Inject fault", color="orange")
@@ -273,17 +283,17 @@ class Dashboard:
             self._plot_q = gui.add_uplot(
                 (z, z, z),
                 (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="image quality", stroke="#1f77b4", width=2), viser.uplot.Series(label="tactile active", stroke="#d62728", width=2, fill="rgba(214,39,40,0.12)")),
-                title="image quality, active controller", aspect=2.4,
+                title="image quality, active controller", aspect=2.4, scales=_XS,
             )
             self._plot_s = gui.add_uplot(
                 (z, z, z, z),
                 (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="ω cmd", stroke="#111", width=2), viser.uplot.Series(label="ω visual", stroke="#1f77b4"), viser.uplot.Series(label="θ̇ tactile", stroke="#d62728")),
-                title="steering [rad/s]", aspect=2.4,
+                title="steering [rad/s]", aspect=2.4, scales=_XS,
             )
             self._plot_t = gui.add_uplot(
                 (z, z, z),
                 (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="predicted", stroke="#ff9600", width=2), viser.uplot.Series(label="true", stroke="#888", dash=(4, 4))),
-                title="terrain: Off 2 · Off_left 1 · On 0 · Off_right −1", aspect=2.4,
+                title="terrain: Off 2 · Off_left 1 · On 0 · Off_right −1", aspect=2.4, scales=_XS,
             )
 
     # -- commands -----------------------------------------------------------------------------
@@ -320,9 +330,10 @@ class Dashboard:
         pts = np.array([[p.x, p.y, 0.03] for p in tr], dtype=np.float32)
         segs = np.stack([pts[:-1], pts[1:]], axis=1)
         cols = np.array([TERRAIN_COLOURS.get(p.terrain, (0, 0, 0)) for p in tr[1:]], dtype=np.uint8)
-        self._track.points = segs
-        self._track.colors = np.repeat(cols[:, None, :], 2, axis=1)
-        self._track.visible = True
+        # a new node per change (once per gait cycle): assigning points and colours of a new length
+        # to the old node can reach the client out of step and draw it white
+        self._track.remove()
+        self._track = self.server.scene.add_line_segments("/track", segs, np.repeat(cols[:, None, :], 2, axis=1), thickness=0.05)
 
     def _update(self, snap: Snapshot, now: float) -> None:
         srv = self.server
