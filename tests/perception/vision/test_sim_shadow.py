@@ -1,0 +1,106 @@
+"""Both methods on a simulated frame of park-curved with a shadow across the road ahead.
+
+The pose is not hard-coded (the world's trees and sun are still being tuned): the robot is placed
+along the road centre line every 25 cm, facing along the road, and the frame whose road ahead
+(centre third of the columns, lower half) has the strongest brightness step (the largest
+min(dark, lit) fraction, dark = V < 0.6 x the 90th percentile) is used. The ground truth is the
+world geometry (the whole frame counts: at the robot's height the road fills the lower half of
+a centred view): every pixel's ray from the camera pose is intersected with the ground plane at the
+robot's feet and ``World.terrain_at`` says whether it lands on the road.
+"""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from server.config import Settings  # noqa: E402
+from server.vision_models import Vision  # noqa: E402
+
+
+def road_truth(robot, world, width, height, ground_z):
+    """bool (H, W): the pixel's ray meets the ground plane z = ground_z on the road."""
+    cid = robot.model.camera("front").id
+    pos = robot.data.cam_xpos[cid].copy()
+    rot = robot.data.cam_xmat[cid].reshape(3, 3)
+    f = (height / 2) / np.tan(np.deg2rad(robot.model.cam_fovy[cid]) / 2)
+    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    # MuJoCo camera frame: x right, y up, looking along -z; image rows from the top
+    dirs = np.stack([(u - width / 2) / f, -(v - height / 2) / f, -np.ones_like(u)], axis=-1) @ rot.T
+    down = dirs[..., 2] < -1e-6
+    t = np.where(down, (ground_z - pos[2]) / np.where(down, dirs[..., 2], -1.0), np.nan)
+    hit = down & (t < 30.0)
+    xy = pos[:2] + t[..., None] * dirs[..., :2]
+    truth = np.zeros((height, width), bool)
+    names = world.terrain_at(xy[hit])
+    truth[hit] = np.array([n == world.road_terrain for n in names])
+    return truth
+
+
+def step_score(rgb):
+    """min(dark, lit) fraction of the brightness V in the centre third, lower half."""
+    h, w = rgb.shape[:2]
+    v = rgb[h // 2 :, w // 3 : 2 * w // 3].max(axis=-1).astype(float).ravel()
+    dark = float(np.mean(v < 0.6 * np.percentile(v, 90)))
+    return min(dark, 1.0 - dark)
+
+
+def iou(a, b):
+    a, b = a > 0, b > 0
+    return np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b))
+
+
+@pytest.fixture(scope="module")
+def shadow_frame():
+    from server.robot.sim.camera import SimCamera
+    from server.robot.sim.simulator import SimRobot
+    from server.robot.sim.world import load_world
+
+    world = load_world("park-curved")
+    robot = SimRobot(world)
+    w, h = robot.options.camera_width, robot.options.camera_height
+    try:
+        cam = SimCamera(robot.model, w, h, robot.seed)
+    except RuntimeError as e:  # no OpenGL context on this machine
+        pytest.skip(f"no MuJoCo rendering: {e}")
+    try:
+        frames = []
+        for s in np.arange(0.5, world.length_m - 1.0, 0.25):
+            i = int(np.clip(np.searchsorted(world._cum, s, side="right") - 1, 0, len(world._seg) - 1))
+            p = world.polyline[i] + (s - world._cum[i]) * world._seg_dir[i]
+            heading = float(np.degrees(np.arctan2(world._seg_dir[i][1], world._seg_dir[i][0])))
+            robot.place(float(p[0]), float(p[1]), heading)
+            rgb = cam.render(robot.data.qpos.copy(), 0.0).rgb
+            frames.append((step_score(rgb), s, p, heading, rgb))
+        score, s, p, heading, rgb = max(frames, key=lambda f: f[0])
+        del frames
+        robot.place(float(p[0]), float(p[1]), heading)
+        ground_z = float(np.median(robot.feet_world()[:, 2])) - 0.01  # foot centre minus ~its radius
+        truth = road_truth(robot, world, w, h, ground_z)
+        return {"rgb": rgb, "truth": truth, "score": score, "arc_m": s}
+    finally:
+        cam.close()
+
+
+def test_a_shadow_crosses_the_road_somewhere(shadow_frame):
+    # at least 15 % of the road ahead is in shadow and 15 % lit
+    assert shadow_frame["score"] > 0.15, shadow_frame["arc_m"]
+
+
+def test_intrinsic_covers_the_shadowed_road_better_than_colour(shadow_frame):
+    s = Settings()
+    vis = Vision(s.vision, s.quality)
+    # θ by Alg. 4.2 on the shadow frame itself, as the seed calibrates on the scene before a run: on the
+    # search's shadow-free frames the entropy has no shadow edge to fold and the minimum lands
+    # elsewhere (141° against 158° at the time of writing; the sun/headlight log-shift gives 158.7°)
+    vis.calibrate([shadow_frame["rgb"]])
+    rgb, truth = shadow_frame["rgb"], shadow_frame["truth"]
+    i_int = iou(vis.mask(rgb, "intrinsic"), truth)
+    i_col = iou(vis.mask(rgb, "colour"), truth)
+    print(f"sim shadow frame at {shadow_frame['arc_m']:.2f} m, step {shadow_frame['score']:.2f}, θ {vis.theta_deg}: IoU intrinsic {i_int:.3f} colour {i_col:.3f}")
+    assert i_int > i_col, (i_int, i_col, vis.theta_deg, shadow_frame["arc_m"])
+    assert i_int > 0.7, (i_int, vis.theta_deg)
