@@ -450,7 +450,7 @@ class Runtime:
                 deadline = k * dt
                 meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - deadline)
                 await self._gait_tick(clock.now())
-                k += 1
+                k = _next_tick(k, dt, clock)
                 if self.is_sim and not clock.lockstep:
                     await asyncio.to_thread(self.backend.advance_to, k * dt)
                 await clock.sleep_until(k * dt)
@@ -583,8 +583,8 @@ class Runtime:
                 if self._done():
                     break
                 meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - k * period)
-                k += 1
                 await self._vision_tick(clock.now())
+                k = _next_tick(k, period, clock)
         finally:
             clock.unregister()
 
@@ -607,11 +607,14 @@ class Runtime:
             self._frame = frame
             self._quality = res.quality
             self._visual = (res.v, res.omega)
+            invariant = None
+            if res.method == "intrinsic" and self.vision.theta_deg is not None:
+                invariant = await self._call(self.vision.detector().equalised, frame.rgb)
             self._vision_view = VisionView(
                 frame_index=frame.index,
                 t=frame.t,
                 mask=res.mask,
-                invariant=None,
+                invariant=invariant,
                 path_rows=res.path.rows,
                 path_centers=res.path.centers,
                 omega=res.omega,
@@ -683,6 +686,15 @@ class Runtime:
             e_threshold=self.gait.e_threshold,
             events=tuple(self._events),
         )
+
+
+def _next_tick(k: int, period: float, clock: Clock) -> int:
+    """The next tick index; live, a loop that fell behind skips the ticks it missed (counted as
+    overruns by its meter) instead of running late forever."""
+    k += 1
+    if not clock.lockstep:
+        k = max(k, math.floor(clock.now() / period) + 1)
+    return k
 
 
 def load_terrain_model(path: str | Path | None, required: bool = False) -> Any:
