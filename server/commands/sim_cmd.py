@@ -74,16 +74,18 @@ def walk(args: argparse.Namespace) -> int:
 
     headings = [h0]
     ticks = 0
+    frames = 0
     wall0 = time.perf_counter()
 
     def on_tick(out) -> None:
-        nonlocal ticks
+        nonlocal ticks, frames
         ticks += 1
         headings.append(robot.pose()[2])
         if camera is not None and ticks % frame_every == 0:
             frame = camera.render(*robot.state_copy())
             if frame is not None:
                 writer.write(frame.rgb[:, :, ::-1])
+                frames += 1
 
     recorder = None
     if args.record:
@@ -98,13 +100,13 @@ def walk(args: argparse.Namespace) -> int:
 
     try:
         walker.run(args.seconds, on_tick_record)
+        wall = time.perf_counter() - wall0
     finally:
         if recorder is not None:
             recorder.close()
-    wall = time.perf_counter() - wall0
-    if camera is not None:
-        camera.close()
-        writer.release()
+        if camera is not None:
+            camera.close()
+            writer.release()
     x1, y1, _ = robot.pose()
     heading_change = float(np.rad2deg(np.sum(np.diff(np.unwrap(headings)))))
     result = {
@@ -114,7 +116,8 @@ def walk(args: argparse.Namespace) -> int:
         "heading_change_deg": round(heading_change, 2),
         "max_roll_deg": round(float(np.rad2deg(walker.max_roll)), 2),
         "max_pitch_deg": round(float(np.rad2deg(walker.max_pitch)), 2),
-        "real_time_factor": round(args.seconds / wall, 2),
+        "real_time_factor": round(args.seconds / wall, 2),  # simulated / wall time, camera included when on
+        "camera": camera is not None,
         "gait_cycles": len(walker.cycles),
         "e_threshold_ticks": walker.gait.e_threshold,
         "unreachable_ticks": walker.gait.unreachable,
@@ -122,6 +125,9 @@ def walk(args: argparse.Namespace) -> int:
     }
     if recorder is not None:
         result["record"] = str(recorder.path)
+    if camera is not None:
+        result["video"] = str(args.video)
+        result["video_frames"] = frames
     if args.json:
         print(json.dumps(result))
     else:
