@@ -102,7 +102,7 @@ def _fmt(v) -> str:
     return " ".join(f"{float(a):.6g}" for a in np.atleast_1d(v))
 
 
-def _robot_xml(o: SceneOptions) -> str:
+def _robot_xml(o: SceneOptions, sun: str = "") -> str:
     legs = []
     for i, name in enumerate(LEGS):
         x, y, phi = MOUNTS[i]
@@ -138,6 +138,7 @@ def _robot_xml(o: SceneOptions) -> str:
       <geom type="box" size="0.09 0.05 0.012" pos="0 0 0.03" mass="0.0001" rgba="0.55 0.1 0.1 1" contype="0" conaffinity="0"/>
       <geom type="box" size="0.012 0.025 0.015" pos="0.14 0 0.035" mass="0.0001" rgba="0.05 0.05 0.05 1" contype="0" conaffinity="0"/>
       <site name="imu" pos="0 0 0"/>
+      {sun}
       {cam}
       {''.join(legs)}
     </body>"""
@@ -213,7 +214,15 @@ def scene_xml(world: World, grid: TerrainGrid, o: SceneOptions) -> str:
     to_sun = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
     light_dir = -to_sun
     light_pos = 6.0 * to_sun
-    offw, offh = max(640, o.camera_width), max(480, o.camera_height)
+    # The sun follows the robot (a light in the torso, tracking its subtree's centre of mass, its
+    # direction fixed in the world): a directional light's shadow map covers a box of half-size
+    # shadowclip * extent around the light's axis, so the shadows the camera sees are sharp. In the
+    # world body, "trackcom" would track the whole model's centre of mass, metres away from the robot.
+    sun_xml = (
+        f'<light name="sun" mode="trackcom" directional="true" castshadow="true" pos="{_fmt(light_pos)}" dir="{_fmt(light_dir)}" '
+        f'diffuse="1.0 0.88 0.70" specular="0.15 0.15 0.15" ambient="0 0 0"/>'
+    )
+    offw, offh = max(1280, o.camera_width), max(960, o.camera_height)  # room for SimCamera.view pictures
     extent = max(rx, ry) * 2
     shadowclip = min(1.0, 6.0 / extent)
     return f"""<mujoco model="phantomx_{world.name}">
@@ -235,10 +244,9 @@ def scene_xml(world: World, grid: TerrainGrid, o: SceneOptions) -> str:
     {''.join(assets)}
   </asset>
   <worldbody>
-    <light name="sun" mode="trackcom" target="torso" directional="true" castshadow="true" pos="{_fmt(light_pos)}" dir="{_fmt(light_dir)}" diffuse="1.0 0.88 0.70" specular="0.15 0.15 0.15" ambient="0 0 0"/>
     {''.join(geoms)}
     {_obstacle_xml(world)}
-    {_robot_xml(o)}
+    {_robot_xml(o, sun_xml)}
   </worldbody>
   <actuator>
     {''.join(f'<motor name="{leg}_{part}" joint="{leg}_{part}"/>' for leg in LEGS for part in ("coxa", "femur", "tibia"))}
