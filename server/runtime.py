@@ -178,6 +178,7 @@ class Runtime:
         self._events: collections.deque[str] = collections.deque(maxlen=50)
         self._scenario: list[Any] = []
         self._fault_until: float | None = None
+        self._torque_off = False
         self._meters = {
             "gait": _LoopMeter("gait", settings.gait.tick_hz),
             "vision": _LoopMeter("vision", settings.camera.fps),
@@ -498,8 +499,13 @@ class Runtime:
         if health != "ok" and self.gait.stage is not Stage.HALT:
             self.gait.halt()
             self._log(f"bus health {health}: halted")
-            if health == "torque_off":
-                await self._call(self.backend.bus.set_torque, False, None)
+        if health == "torque_off" and not self._torque_off:
+            # also after a "stand" halt or a user's stop: a fault on a second leg still torques off
+            await self._call(self.backend.bus.set_torque, False, None)
+            self._torque_off = True
+            self._log("bus health torque_off: torque off")
+        elif health == "ok":
+            self._torque_off = False
         out = self.gait.step(t, present)
         goals = {SERVO_IDS[j]: int(round(g)) for j, g in enumerate(out.goals)}
         await self._call(self.backend.bus.sync_write_goals, goals)

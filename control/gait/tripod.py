@@ -96,6 +96,7 @@ class _Half:
     end: np.ndarray = field(default_factory=lambda: np.zeros((6, 3)))
     down: set[int] = field(default_factory=set)
     ticks: int = 0  # ticks spent in D
+    t_prev: float = 0.0  # time of the previous D tick
     baseline: dict[int, list[float]] = field(default_factory=dict)  # femur error in the air, per leg
 
 
@@ -384,7 +385,9 @@ class TripodGait:
                 h.start = feet.copy()
         elif h.phase == 3:  # D: lower each leg until its femur error passes e_threshold (Eq. 2.19)
             e = self.femur_errors(present)
-            dz = p.down_speed_m_s / p.tick_hz
+            # by elapsed time, so that a tick that came late (a loaded computer) does not slow the descent
+            dz = p.down_speed_m_s * min(max(t - h.t_prev, 0.0), 3.0 / p.tick_hz) if h.ticks else p.down_speed_m_s / p.tick_hz
+            h.t_prev = t
             h.ticks += 1
             for leg in h.triple:
                 if leg in h.down:
