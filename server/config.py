@@ -58,7 +58,9 @@ class GaitSettings(_Section):
         0.15, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
     )
     lift_height_m: float = Field(0.04, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
-    max_step_m: float = Field(0.04, gt=0, description="Largest body advance per half cycle [m]")
+    max_step_m: float = Field(
+        0.04, gt=0, description="Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)"
+    )
     max_turn_deg: float = Field(12.0, gt=0, description="Largest body yaw per half cycle [deg]")
     levelling_s: float = Field(0.30, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
     lift_s: float = Field(0.12, gt=0, description="Duration of the leg lift [s] (phase UP)")
