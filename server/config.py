@@ -91,7 +91,7 @@ class SimSettings(_Section):
     position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
     shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
     visual_cell_m: float = Field(
-        0.12, gt=0, description="Cell of the rendered ground height field [m] (colours stay at hfield_cell_m)"
+        0.24, gt=0, description="Cell of the rendered ground height field [m] (colours stay at hfield_cell_m; 0.12 doubles a frame's cost)"
     )
 
 

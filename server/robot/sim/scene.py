@@ -46,7 +46,7 @@ class SceneOptions:
     camera_pitch_deg: float = 30.0
     camera_mast_m: float = 0.2
     shadow_size: int = 1024
-    visual_cell_m: float = 0.12
+    visual_cell_m: float = 0.24
     timestep_s: float = 0.002
     cell_m: float = 0.02
     armature: float = 0.0012
