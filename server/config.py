@@ -102,7 +102,9 @@ class CameraSettings(_Section):
     height: int = Field(240, gt=0, description="Image height [px]")
     fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
     fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
-    pitch_deg: float = Field(30.0, description="Downward tilt of the optical axis [deg]")
+    pitch_deg: float = Field(
+        15.0, description="Downward tilt of the optical axis [deg]; the path search (bottom half) then sees 0.35-1.6 m ahead"
+    )
     mast_m: float = Field(0.2, ge=0, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)")
     timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
 

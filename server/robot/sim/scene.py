@@ -43,7 +43,7 @@ class SceneOptions:
     camera_width: int = 320
     camera_height: int = 240
     camera_fovy_deg: float = 60.0
-    camera_pitch_deg: float = 30.0
+    camera_pitch_deg: float = 15.0
     camera_mast_m: float = 0.2
     shadow_size: int = 1024
     visual_cell_m: float = 0.24
