@@ -166,6 +166,7 @@ class Runtime:
         self._closing = False
         self._teleop = (0.0, 0.0, -math.inf)  # speed, turn, robot time of the command
         self._visual = (0.0, 0.0)
+        self._visual_omegas: list[float] = []
         self._quality = 0.0
         self._vision_view: VisionView | None = None
         self._frame: Frame | None = None
@@ -179,6 +180,7 @@ class Runtime:
         self._scenario: list[Any] = []
         self._fault_until: float | None = None
         self._torque_off = False
+        self._first_cycle = 0  # index of the first cycle after a standstill (not classified)
         self._meters = {
             "gait": _LoopMeter("gait", settings.gait.tick_hz),
             "vision": _LoopMeter("vision", settings.camera.fps),
@@ -506,7 +508,10 @@ class Runtime:
             self._log("bus health torque_off: torque off")
         elif health == "ok":
             self._torque_off = False
+        was_walking = self.gait.stage is Stage.WALK
         out = self.gait.step(t, present)
+        if not was_walking and self.gait.stage is Stage.WALK:
+            self._first_cycle = self.gait.cycle_index
         goals = {SERVO_IDS[j]: int(round(g)) for j, g in enumerate(out.goals)}
         await self._call(self.backend.bus.sync_write_goals, goals)
         if self.is_sim:
@@ -521,7 +526,10 @@ class Runtime:
 
     async def _on_cycle(self, cycle: GaitCycle, t: float, gt: Any) -> None:
         predicted = None
-        if self._classify_next and self.terrain_model is not None:
+        # The first cycle from a standstill is a transient (the stride starts from the neutral
+        # stance), unlike the straight steady-state cycles the SVM is trained on: not classified.
+        first = cycle.index == self._first_cycle
+        if self._classify_next and self.terrain_model is not None and not first:
             try:
                 self.window.push(cycle_features(cycle, self.settings.terrain.resample_hz))
                 predicted = await self._call(self.terrain_model.predict_one, self.window.combined())
@@ -575,7 +583,11 @@ class Runtime:
         tactile: θ̇ of Eq. 4.3)."""
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
-            return speed, self._visual[1]
+            # the mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on
+            # one command, which a single frame (a shadow edge, a bush) should not set alone
+            omegas, self._visual_omegas = self._visual_omegas, []
+            return speed, float(np.mean(omegas)) if omegas else self._visual[1]
+        self._visual_omegas = []
         return speed, self.tactile.action
 
     async def _vision_loop(self) -> None:
@@ -604,6 +616,7 @@ class Runtime:
         if frame is None or (t - frame.t) > self.settings.camera.timeout_s:
             self._quality = 0.0
             self._visual = (0.0, 0.0)
+            self._visual_omegas.append(0.0)
             self._frame = None if frame is None else frame
         else:
             if self.vision.theta_deg is None and self.settings.vision.method == "intrinsic":
@@ -613,6 +626,7 @@ class Runtime:
             self._frame = frame
             self._quality = res.quality
             self._visual = (res.v, res.omega)
+            self._visual_omegas.append(res.omega)
             invariant = None
             if res.method == "intrinsic" and self.vision.theta_deg is not None:
                 invariant = await self._call(self.vision.detector().equalised, frame.rgb)
