@@ -33,9 +33,18 @@ simulator's ``sub_terrain`` (left-right majority of the feet, Table 5.1 naming).
 * the two front feet, whose servos give the features (§2.2.3), stand on the terrains the label
   names (LF on the left name, RF on the right).
 
-Skipped cycles (transitional: drifting across a border, ambiguous as above) are counted per
-reason, never written. The first gait cycle of every episode is a warm-up (the first step from the
-neutral stance after standing still) and is skipped too: the runtime classifies a steady walk.
+Turning steps (§4.2.3). While the tactile controller acts, turning cycles alternate with straight
+ones and only the straight ones are classified; a straight cycle right after a turn starts from a
+turned stance, and its servo errors differ from those of a long straight walk. So in a fraction
+``turn_mix`` (default 0.5) of the episodes every recorded straight cycle follows one turning cycle
+(turn rate 0.1-0.8 rad/s, the gait clips it to ``max_turn_deg``, turning back toward the road's
+direction); the turning cycles themselves are never recorded. The other episodes walk straight
+throughout. The first cycle after the robot is put down (the first step from the neutral stance) is
+recorded too when pure, because the runtime classifies it as well (``warmup_cycles`` = 0; set it to
+skip such cycles).
+
+Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps) are
+counted per reason, never written.
 
 Crash-safe through :class:`server.terrain_dataset.DatasetWriter`: every kept cycle is fsync'ed as
 one JSON line; a kill -9 loses at most the cycle in progress.
@@ -173,7 +182,8 @@ def collect(
     seed: int = 0,
     settings: Settings | None = None,
     episode_cycles: int = 5,
-    warmup_cycles: int = 1,
+    warmup_cycles: int = 0,
+    turn_mix: float = 0.5,
     purity: float = 1.0,
     stations: tuple[str, ...] = STATIONS,
     class_map: ClassMap | None = None,
@@ -195,6 +205,8 @@ def collect(
         raise ValueError(f"--cycles must be >= 1, got {cycles}")
     if episode_cycles < 1 or warmup_cycles < 0:
         raise ValueError("episode_cycles must be >= 1 and warmup_cycles >= 0")
+    if not 0.0 <= turn_mix <= 1.0:
+        raise ValueError(f"turn_mix must be in [0, 1], got {turn_mix}")
     if not 0.5 < purity <= 1.0:
         raise ValueError(f"purity must be in (0.5, 1], got {purity}")
     settings = settings or Settings()
@@ -203,7 +215,7 @@ def collect(
     robot = SimRobot(world, settings, seed=seed)
     speed = settings.gait.default_speed_m_s
     stats = CollectStats()
-    walk_m = 0.12 * (episode_cycles + warmup_cycles + 1)  # ~0.1 m per cycle at the default speed
+    walk_m = 0.1 * (2 * episode_cycles + warmup_cycles + 1)  # <= 0.1 m per cycle (0.03-0.045 m/s)
     t0 = time.perf_counter()
     with DatasetWriter(out, world=world.name, session=session) as writer:
         k = 0
@@ -219,10 +231,13 @@ def collect(
             stats.episodes += 1
             rec = _TickRecorder()
             sim0 = robot.time
+            alternate = bool(rng.random() < turn_mix)
             want = warmup_cycles + episode_cycles
-            max_ticks = int(want * 6.0 * settings.gait.tick_hz) + int(settings.gait.stand_s * settings.gait.tick_hz) + 50
+            straight = 0
+            prev_turn = 0.0
+            max_ticks = int(2 * want * 6.0 * settings.gait.tick_hz) + int(settings.gait.stand_s * settings.gait.tick_hz) + 50
             ticks = 0
-            while len(walker.cycles) < want and total < cycles and ticks < max_ticks:
+            while straight < want and total < cycles and ticks < max_ticks:
                 out_ = walker.tick()
                 ticks += 1
                 if out_.sample is not None:
@@ -231,7 +246,19 @@ def collect(
                     continue
                 label, reason = rec.judge(class_map, purity)
                 n_new = 0
-                if len(walker.cycles) <= warmup_cycles:
+                turned = out_.cycle.turn_rad_s != 0.0
+                if alternate and not turned:  # the next cycle turns, back toward the road's direction
+                    h_err = robot.ground_truth().heading_error
+                    sign = -1.0 if h_err > 0 else 1.0
+                    walker.gait.command(speed, sign * float(rng.uniform(0.1, 0.8)))
+                else:
+                    walker.gait.command(speed, 0.0)
+                if turned:
+                    stats.skipped["turning step"] += 1
+                    prev_turn = out_.cycle.turn_rad_s
+                    continue
+                straight += 1
+                if straight <= warmup_cycles:
                     stats.skipped["warm-up"] += 1
                 elif label is None:
                     stats.skipped[reason] += 1
@@ -242,11 +269,13 @@ def collect(
                         episode=stats.episodes,
                         sim_seed=seed,
                         placed=[round(x, 4), round(y, 4), round(h, 2)],
+                        after_turn_rad_s=round(prev_turn, 4),
                     )
                     writer.write(out_.cycle, label, meta=meta)
                     stats.kept[label] += 1
                     total += 1
                     n_new = 1
+                prev_turn = 0.0
                 if progress:
                     progress(n_new, stats)
             if ticks >= max_ticks:

@@ -188,6 +188,24 @@ def load_features(
     return np.vstack(rows), ds.labels(), ds
 
 
+def quantize_support_vectors(model: TerrainModel, bits: int) -> TerrainModel:
+    """Round the SVM's support vectors to multiples of 2**-bits, in place; returns the model.
+
+    The support vectors live in the scaler's standardised units (σ = 1), so 8 bits is a grid of
+    0.004 σ, far below the cycle-to-cycle spread of any feature. The values stay float64 (libsvm
+    needs them so), but their low mantissa bits become zero and the skops zip deflates them to
+    ~30 %: the shipped model (≈ 520 support vectors × 240 features) shrinks from ~970 KB to
+    ~290 KB with every training prediction unchanged (docs/touch.md). Recorded in the metadata.
+    """
+    if not 1 <= bits <= 30:
+        raise ValueError(f"quantize bits must be in 1..30, got {bits}")
+    svm = model.pipeline.named_steps["svm"]
+    q = 2.0**-bits
+    svm.support_vectors_ = np.round(np.asarray(svm.support_vectors_, dtype=float) / q) * q
+    model.metadata["support_vectors_quantized_bits"] = int(bits)
+    return model
+
+
 def save_model(model: TerrainModel, path: str | Path) -> Path:
     """Write the model (skops) atomically: a temporary file in the same directory, then rename."""
     path = Path(path)

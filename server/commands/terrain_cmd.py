@@ -27,7 +27,7 @@ from perception.terrain.classifier import TrainingError, cross_validate, evaluat
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
 from perception.terrain.report import confusion_png
 from server.config import Settings
-from server.terrain_dataset import default_model_path, load_features, load_model, save_model
+from server.terrain_dataset import default_model_path, load_features, load_model, quantize_support_vectors, save_model
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -41,6 +41,7 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     tr.add_argument("--road", help="comma-separated road terrains (default: asphalt,wood)")
     tr.add_argument("--png", help="confusion-matrix picture (default: MODEL.cv.png)")
     tr.add_argument("--seed", type=int, default=0, help="shuffling of the CV folds")
+    tr.add_argument("--quantize-bits", type=int, default=None, help="round the saved model's support vectors to 2**-N (smaller file; see quantize_support_vectors)")
     tr.add_argument("--json", action="store_true", help="print the report as JSON")
     tr.set_defaults(func=run_train)
 
@@ -103,6 +104,10 @@ def run_train(args: argparse.Namespace) -> int:
             few = [lab for lab in sorted(set(labels)) if labels.count(lab) < 5]
             hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
         raise ValueError(f"{args.dataset}: {e}{hint}") from None
+    if args.quantize_bits is not None:
+        before = model.predict_sub(x)
+        quantize_support_vectors(model, args.quantize_bits)
+        model.metadata["quantized_training_agreement"] = float(np.mean(model.predict_sub(x) == before))
     save_model(model, out)
     result: dict = {"model": str(out), "feature_version": FEATURE_VERSION, "n_cycles": int(x.shape[0]), "skipped": skipped}
     if report:

@@ -24,6 +24,8 @@ def register_collect(tsub: argparse._SubParsersAction) -> None:
     c.add_argument("--out", type=Path, required=True, help="dataset directory (a new .jsonl file is created in it)")
     c.add_argument("--seed", type=int, default=0, help="seed of the placements and of the simulator (terrain bumps, noise)")
     c.add_argument("--episode-cycles", type=int, default=5, help="labelled cycles walked per placement")
+    c.add_argument("--turn-mix", type=float, default=0.5, help="fraction of episodes whose straight cycles each follow a turning cycle (§4.2.3)")
+    c.add_argument("--warmup-cycles", type=int, default=0, help="first straight cycles of each placement not to record")
     c.add_argument("--purity", type=float, default=1.0, help="fraction of a cycle's ticks that must agree on the label")
     c.add_argument("--session", help="dataset file name without .jsonl (default: <world>-<UTC time>-<pid>)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -53,6 +55,8 @@ def run_collect(args: argparse.Namespace) -> int:
             seed=args.seed,
             settings=settings,
             episode_cycles=args.episode_cycles,
+            warmup_cycles=args.warmup_cycles,
+            turn_mix=args.turn_mix,
             purity=args.purity,
             session=args.session,
             progress=progress,

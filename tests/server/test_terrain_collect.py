@@ -108,7 +108,21 @@ def test_collect_small_dataset_labels_match_ground_truth(tmp_path, capsys):
         seen.add(m["station"])
     assert seen == set(STATIONS)
     assert summary["kept"] == {lab: 2 for lab in expected.values()}
-    assert summary["skipped"].get("warm-up") == summary["episodes"]
+    # half the episodes alternate turning and straight cycles (§4.2.3); only straight ones are kept
+    after_turn = [rec.meta["after_turn_rad_s"] for rec in ds.records]
+    assert any(a != 0 for a in after_turn) and any(a == 0 for a in after_turn)
+    assert sum(a != 0 for a in after_turn) <= summary["skipped"]["turning step"]
+
+
+@pytest.mark.slow
+def test_collect_warmup_and_straight_only(tmp_path):
+    from server.terrain_collect import collect
+
+    path, stats = collect(load_world("lab"), 4, tmp_path, seed=5, episode_cycles=2, warmup_cycles=1, turn_mix=0.0)
+    ds = read_dataset(path)
+    assert [r.meta["station"] for r in ds.records] == ["road", "road", "left", "left"]
+    assert {r.label for r in ds.records} == {"wood", "pillows"}
+    assert stats.skipped == {"warm-up": 2} and all(r.meta["after_turn_rad_s"] == 0 for r in ds.records)
 
 
 def test_collect_refuses_bad_arguments(tmp_path, capsys):
