@@ -49,6 +49,12 @@ from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint,
 DEFAULT_TERRAIN_MODEL = Path(__file__).parent / "models" / "terrain_default.skops"
 #: Image-quality Gaussians of the simulated camera (§4.4.1); the real camera's are the default one's.
 SIM_QUALITY_MODEL = Path(__file__).parent / "models" / "image_quality_sim.json"
+#: The simulated camera's invariant direction θ (Eq. 4.11): orthogonal to the log-chromaticity
+#: shift between shadow (sky only: 0.30, 0.34, 0.46) and sunlight (+ sun 1.0, 0.88, 0.70), which is
+#: 157.4-160.3 deg for grey and green surfaces; Alg. 4.2 on a frame with a shadow across the road
+#: gives 158 (tests/perception/vision/test_sim_shadow.py). Calibrated once per camera, as the seed
+#: does; frames without shadows calibrate to ~145 deg, which leaves shadows in the invariant.
+SIM_THETA_DEG = 158.0
 
 
 # -- backends ------------------------------------------------------------------------------------
@@ -212,6 +218,8 @@ class Runtime:
         settings = (settings or Settings()).model_copy(deep=True)
         if settings.quality.model_file is None:
             settings.quality.model_file = str(SIM_QUALITY_MODEL)
+        if settings.vision.theta_deg is None:
+            settings.vision.theta_deg = SIM_THETA_DEG
         w = load_world(world)
         robot = SimRobot(w, settings, seed=seed)
         if start is not None:
