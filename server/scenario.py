@@ -26,7 +26,6 @@ Shipped scenarios are in ``server/scenarios/`` (``lid``, ``false-positive``).
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -34,7 +33,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from server.robot.sim.camera import FAULTS
-from server.robot.sim.world import World, WorldError, load_world, world_from_dict
+from server.robot.sim.world import World, WorldError, load_world, read_toml, world_from_dict
 
 SCENARIOS_DIR = Path(__file__).parent / "scenarios"
 
@@ -110,18 +109,7 @@ def _err(source: str, e: ValidationError, prefix: str = "") -> ScenarioError:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A shipped scenario by name or a scenario TOML file; ScenarioError names file and field."""
-    path = Path(name_or_path)
-    if not path.suffix and not path.exists():
-        path = SCENARIOS_DIR / f"{name_or_path}.toml"
-        if not path.exists():
-            known = ", ".join(sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml")))
-            raise ScenarioError(f"unknown scenario {str(name_or_path)!r} (shipped: {known}; or give a .toml path)")
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise ScenarioError(f"{path}: cannot read scenario file: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: malformed TOML: {e}") from None
+    data, path = read_toml(name_or_path, SCENARIOS_DIR, "scenario", ScenarioError)
     return scenario_from_dict(data, str(path))
 
 

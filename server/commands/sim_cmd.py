@@ -30,6 +30,17 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     register_follow(sim)
 
 
+def print_result(result: dict, as_json: bool) -> None:
+    """One JSON object, or the figures one per line (without the per-cycle list)."""
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            if k != "cycles":
+                print(f"{k}: {v}")
+    sys.stdout.flush()
+
+
 def parse_pose(text: str) -> tuple[float, float, float]:
     try:
         x, y, h = (float(v) for v in text.split(","))
@@ -128,13 +139,7 @@ def walk(args: argparse.Namespace) -> int:
     if camera is not None:
         result["video"] = str(args.video)
         result["video_frames"] = frames
-    if args.json:
-        print(json.dumps(result))
-    else:
-        for k, v in result.items():
-            if k != "cycles":
-                print(f"{k}: {v}")
-        sys.stdout.flush()
+    print_result(result, args.json)
     return 0
 
 
@@ -176,10 +181,5 @@ def follow_cmd(args: argparse.Namespace) -> int:
     if args.plot:
         plot_run(result, rt.world, args.plot, title=f"{result['scenario'] or result['world']}: {args.controller}")
         result["plot"] = str(args.plot)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        for k, v in result.items():
-            if k != "cycles":
-                print(f"{k}: {v}")
+    print_result(result, args.json)
     return 0

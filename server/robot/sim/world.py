@@ -250,20 +250,26 @@ def sub_terrain_label(left: str, right: str) -> str:
     return left if left == right else f"{left}-{right}"
 
 
-def load_world(name_or_path: str | Path) -> World:
-    """A shipped world by name (its file stem) or a world TOML file by path."""
+def read_toml(name_or_path: str | Path, shipped: Path, what: str, error: type[ValueError]) -> tuple[dict, Path]:
+    """A shipped file by name (its stem in ``shipped``) or a TOML file by path, parsed; ``error``
+    names the file (and what is wrong) when it is unknown, unreadable or malformed."""
     path = Path(name_or_path)
     if not path.suffix and not path.exists():
-        path = WORLDS_DIR / f"{name_or_path}.toml"
+        path = shipped / f"{name_or_path}.toml"
         if not path.exists():
-            known = ", ".join(sorted(p.stem for p in WORLDS_DIR.glob("*.toml")))
-            raise WorldError(f"unknown world {str(name_or_path)!r} (shipped: {known}; or give a .toml path)")
+            known = ", ".join(sorted(p.stem for p in shipped.glob("*.toml")))
+            raise error(f"unknown {what} {str(name_or_path)!r} (shipped: {known}; or give a .toml path)")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text()), path
     except OSError as e:
-        raise WorldError(f"{path}: cannot read world file: {e.strerror}") from None
+        raise error(f"{path}: cannot read {what} file: {e.strerror}") from None
     except tomllib.TOMLDecodeError as e:
-        raise WorldError(f"{path}: malformed TOML: {e}") from None
+        raise error(f"{path}: malformed TOML: {e}") from None
+
+
+def load_world(name_or_path: str | Path) -> World:
+    """A shipped world by name (its file stem) or a world TOML file by path."""
+    data, path = read_toml(name_or_path, WORLDS_DIR, "world", WorldError)
     return world_from_dict(data, str(path))
 
 
