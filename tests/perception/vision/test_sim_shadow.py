@@ -19,6 +19,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from server.config import Settings  # noqa: E402
+from server.runtime import SIM_THETA_DEG
 from server.vision_models import Vision  # noqa: E402
 
 
@@ -93,11 +94,10 @@ def test_a_shadow_crosses_the_road_somewhere(shadow_frame):
 
 def test_intrinsic_covers_the_shadowed_road_better_than_colour(shadow_frame):
     s = Settings()
-    vis = Vision(s.vision, s.quality)
-    # θ by Alg. 4.2 on the shadow frame itself, as the seed calibrates on the scene before a run: on the
-    # search's shadow-free frames the entropy has no shadow edge to fold and the minimum lands
-    # elsewhere (141° against 158° at the time of writing; the sun/headlight log-shift gives 158.7°)
-    vis.calibrate([shadow_frame["rgb"]])
+    # θ of the simulated camera, from its illuminants' log-chromaticity shift (the runtime's
+    # SIM_THETA_DEG); Alg. 4.2 on shadow-free frames lands elsewhere (~145°), on this frame it
+    # depends on how much sky the camera sees
+    vis = Vision(s.vision, s.quality, theta_deg=SIM_THETA_DEG)
     rgb, truth = shadow_frame["rgb"], shadow_frame["truth"]
     i_int = iou(vis.mask(rgb, "intrinsic"), truth)
     i_col = iou(vis.mask(rgb, "colour"), truth)
