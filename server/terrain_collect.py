@@ -37,8 +37,11 @@ Turning steps (§4.2.3). While the tactile controller acts, turning cycles alter
 ones and only the straight ones are classified; a straight cycle right after a turn starts from a
 turned stance, and its servo errors differ from those of a long straight walk. So in a fraction
 ``turn_mix`` (default 0.5) of the episodes every recorded straight cycle follows one turning cycle
-(turn rate 0.1-0.8 rad/s, the gait clips it to ``max_turn_deg``, turning back toward the road's
-direction); the turning cycles themselves are never recorded. The other episodes walk straight
+(turning back toward the road's direction). Half of those turns are sharp (above
+``tactile.turn_threshold_rad_s`` up to 0.8 rad/s, the gait clips it to ``max_turn_deg``): the
+runtime does not classify such a cycle, so it is never recorded. The other half are gentle (0.02 rad/s
+up to the threshold): the runtime walks and classifies those, so they are recorded like the
+straight ones (their ``turn_rad_s`` says so). The other episodes walk straight
 throughout. The first cycle after the robot is put down (the first step from the neutral stance) is
 recorded too when pure, because the runtime classifies it as well (``warmup_cycles`` = 0; set it to
 skip such cycles).
@@ -214,6 +217,7 @@ def collect(
     rng = np.random.default_rng(seed)
     robot = SimRobot(world, settings, seed=seed)
     speed = settings.gait.default_speed_m_s
+    threshold = settings.tactile.turn_threshold_rad_s
     stats = CollectStats()
     walk_m = 0.1 * (2 * episode_cycles + warmup_cycles + 1)  # <= 0.1 m per cycle (0.03-0.045 m/s)
     t0 = time.perf_counter()
@@ -246,11 +250,16 @@ def collect(
                     continue
                 label, reason = rec.judge(class_map, purity)
                 n_new = 0
-                turned = out_.cycle.turn_rad_s != 0.0
+                # a turning step: above the threshold the runtime does not classify it (§4.2.3)
+                turned = abs(out_.cycle.turn_rad_s) > threshold
                 if alternate and not turned:  # the next cycle turns, back toward the road's direction
                     h_err = robot.ground_truth().heading_error
                     sign = -1.0 if h_err > 0 else 1.0
-                    walker.gait.command(speed, sign * float(rng.uniform(0.1, 0.8)))
+                    if rng.random() < 0.5:  # a gentle turn, walked and classified by the runtime
+                        rate = float(rng.uniform(0.02, threshold))
+                    else:
+                        rate = float(rng.uniform(threshold + 0.01, 0.8))
+                    walker.gait.command(speed, sign * rate)
                 else:
                     walker.gait.command(speed, 0.0)
                 if turned:
@@ -275,7 +284,7 @@ def collect(
                     stats.kept[label] += 1
                     total += 1
                     n_new = 1
-                prev_turn = 0.0
+                prev_turn = out_.cycle.turn_rad_s
                 if progress:
                     progress(n_new, stats)
             if ticks >= max_ticks:

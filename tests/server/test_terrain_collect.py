@@ -8,6 +8,7 @@ import pytest
 
 from perception.terrain.classes import ClassMap
 from server.cli import main
+from server.config import Settings
 from server.robot.sim.world import load_world
 from server.terrain_collect import (
     FRONT_HALF_SPAN_M,
@@ -100,18 +101,22 @@ def test_collect_small_dataset_labels_match_ground_truth(tmp_path, capsys):
     seen = set()
     for rec in ds.records:
         m = rec.meta
-        assert rec.world == "park-straight" and rec.turn_rad_s == 0.0 and rec.speed_m_s > 0
+        assert rec.world == "park-straight" and rec.speed_m_s > 0
         assert rec.label == m["sub_terrain"]  # the label is the ground truth
         assert m["true_class"] == PARK.generic(rec.label)
         assert rec.label == expected[m["station"]]  # the stations are placed as intended
         assert rec.features().shape == (240,) and np.isfinite(rec.features()).all()
         seen.add(m["station"])
     assert seen == set(STATIONS)
-    assert summary["kept"] == {lab: 2 for lab in expected.values()}
-    # half the episodes alternate turning and straight cycles (§4.2.3); only straight ones are kept
+    # round-robin over the stations; a skipped (transitional) cycle hands its slot to the next one
+    assert sum(summary["kept"].values()) == 10 and set(summary["kept"]) == set(expected.values())
+    # half the episodes alternate turning and straight cycles (§4.2.3); cycles turning above the
+    # threshold are not classified by the runtime, so they are never kept
+    threshold = Settings().tactile.turn_threshold_rad_s
     after_turn = [rec.meta["after_turn_rad_s"] for rec in ds.records]
     assert any(a != 0 for a in after_turn) and any(a == 0 for a in after_turn)
-    assert sum(a != 0 for a in after_turn) <= summary["skipped"]["turning step"]
+    assert all(abs(rec.turn_rad_s) <= threshold for rec in ds.records)
+    assert summary["skipped"]["turning step"] >= 1
 
 
 @pytest.mark.slow

@@ -1,6 +1,6 @@
 """The shipped terrain model: it loads, and it classifies fresh simulated gait cycles correctly.
 
-Fresh = a simulator seed the model was not trained on (its datasets used seeds 1 and 2), so the
+Fresh = a simulator seed the model was not trained on (its datasets used seeds 1, 2, 3 and 5), so the
 bumps, stones and read noise are new. Each case walks straight a few cycles from a placement and
 takes the majority of the per-cycle predictions of the mean of the last 3 cycles (the runtime's
 CycleWindow, §4.2.2).
