@@ -135,8 +135,9 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
     """`hexroad serve --serial DEV` against `hexroad sim bus`, started over REST: the robot walks."""
     import json
     import os
-    import select
+    import queue
     import subprocess
+    import threading
     import sys
     import urllib.request
 
@@ -151,16 +152,20 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
              "--no-rerun", "--seconds", "120"],
             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
+        # a reader thread, not select(): select on a text pipe misses lines already in its buffer
+        lines: queue.Queue = queue.Queue()
+        threading.Thread(target=lambda: [lines.put(x) for x in serve.stdout], daemon=True).start()
         rest = None
         t0 = time.monotonic()
         while rest is None and time.monotonic() - t0 < 90:
-            r, _, _ = select.select([serve.stdout], [], [], 1.0)
-            if r:
-                line = serve.stdout.readline()
-                if not line:
+            try:
+                line = lines.get(timeout=1.0)
+            except queue.Empty:
+                if serve.poll() is not None:
                     break
-                if line.strip().startswith("REST"):
-                    rest = line.split()[1]
+                continue
+            if line.strip().startswith("REST"):
+                rest = line.split()[1]
         assert rest, serve.stderr.read() if serve.poll() is not None else "no REST line"
         info = json.load(urllib.request.urlopen(f"{rest.rstrip('/')}/api/info", timeout=5))
         assert info["backend"] == "serial"
