@@ -27,7 +27,7 @@ import collections
 import math
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -42,7 +42,7 @@ from perception.terrain.features import CycleWindow, FeatureError, cycle_feature
 from server.clock import Clock, LiveClock, LockstepClock
 from server.config import ConfigError, Settings
 from server.lockstep import gait_params
-from server.robot.interfaces import Camera, Frame, ServoBus, ServoBusError
+from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
 from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
 
@@ -349,7 +349,7 @@ class Runtime:
         return new.model_dump()
 
     def load_terrain_model(self, path: str | Path) -> None:
-        model = load_terrain_model(path, required=True)
+        model = load_terrain_model(path)
 
         def apply() -> None:
             self.terrain_model = model
@@ -725,8 +725,9 @@ def _next_tick(k: int, period: float, clock: Clock) -> int:
     return k
 
 
-def load_terrain_model(path: str | Path | None, required: bool = False) -> Any:
-    """The terrain model at ``path`` (default: the shipped one, if present)."""
+def load_terrain_model(path: str | Path | None) -> Any:
+    """The terrain model at ``path`` (None: the shipped one, if present); TerrainModelError
+    (a ValueError naming the file) for a foreign, corrupt or other-version file."""
     from server.terrain_dataset import load_model
 
     if path is None:

@@ -19,7 +19,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 from typing import Any, Callable
 
 from server.config import Settings
@@ -225,7 +224,7 @@ def _camera_source(arg: str | None) -> str | None:
 
 
 def _print_ready(links: dict[str, str]) -> None:
-    lines = [f"hexroad serve: ready (Ctrl-C to stop)", f"  REST       {links['rest']}  (OpenAPI: {links['docs']})", f"  teleop     {links['teleop']}"]
+    lines = ["hexroad serve: ready (Ctrl-C to stop)", f"  REST       {links['rest']}  (OpenAPI: {links['docs']})", f"  teleop     {links['teleop']}"]
     if "dashboard" in links:
         lines.append(f"  dashboard  {links['dashboard']}")
     if "rerun" in links:

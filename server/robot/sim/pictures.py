@@ -1,26 +1,52 @@
-"""Make docs/img/camera_park_curved.png and docs/img/robot_in_world.png: python -m server.robot.sim.pictures [ARC_M]."""
-import sys, numpy as np, mujoco, cv2
-from server.config import Settings
-from server.robot.sim.world import load_world
-from server.robot.sim.simulator import SimRobot
-from server.robot.sim.camera import SimCamera
-x = float(sys.argv[1]) if len(sys.argv) > 1 else 1.8
-s = Settings()
-r = SimRobot(load_world("park-curved"), s, seed=0)
-# place on the road centre line at arc position x, heading along the road
+"""The README's simulator pictures: ``python -m server.robot.sim.pictures [ARC_M]``.
+
+Writes docs/img/camera_park_curved.png (the front camera, 640x480) and docs/img/robot_in_world.png
+(a chase view) with the robot ARC_M metres along park-curved's road (default 1.8), heading along it.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import cv2
+import mujoco
 import numpy as np
-w = r.world
-pl = w.polyline; cum = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pl, axis=0), axis=1))])
-k = np.searchsorted(cum, x + 2.0) - 1
-d = (pl[k+1]-pl[k]); d /= np.linalg.norm(d); p = pl[k] + d * (x + 2.0 - cum[k])
-r.place(p[0], p[1], np.rad2deg(np.arctan2(d[1], d[0])))
-r.advance(0.3)
-cam = SimCamera(r.model, 640, 480, 0)
-f = cam.render(*r.state_copy())
-cv2.imwrite("docs/img/camera_park_curved.png", f.rgb[:, :, ::-1])
-mc = mujoco.MjvCamera(); mc.type = mujoco.mjtCamera.mjCAMERA_FREE
-mc.lookat[:] = [p[0] + 0.3 * d[0], p[1] + 0.3 * d[1], 0.08]; mc.distance = 1.5; mc.azimuth = np.rad2deg(np.arctan2(d[1], d[0])) + 30; mc.elevation = -20
-img = cam.view(r.state_copy()[0], mc, 960, 600)
-cv2.imwrite("docs/img/robot_in_world.png", img[:, :, ::-1])
-cam.close()
-print(p, f.rgb.shape)
+
+from server.config import Settings
+from server.robot.sim.camera import SimCamera
+from server.robot.sim.simulator import SimRobot
+from server.robot.sim.world import load_world
+
+
+def point_on_road(world, arc_m: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - World
+    """(position (2,), unit direction (2,)) on the centre line ``arc_m`` from its first point."""
+    pl = world.polyline
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pl, axis=0), axis=1))])
+    k = int(np.clip(np.searchsorted(cum, arc_m) - 1, 0, len(pl) - 2))
+    d = pl[k + 1] - pl[k]
+    d = d / np.linalg.norm(d)
+    return pl[k] + d * (arc_m - cum[k]), d
+
+
+def make_pictures(arc_from_start_m: float = 1.8, out: Path = Path("docs/img")) -> None:
+    r = SimRobot(load_world("park-curved"), Settings(), seed=0)
+    p, d = point_on_road(r.world, arc_from_start_m + 2.0)  # the polyline starts 2 m behind the start
+    r.place(p[0], p[1], float(np.rad2deg(np.arctan2(d[1], d[0]))))
+    r.advance(0.3)
+    cam = SimCamera(r.model, 640, 480, 0)
+    try:
+        frame = cam.render(*r.state_copy())
+        cv2.imwrite(str(out / "camera_park_curved.png"), frame.rgb[:, :, ::-1])
+        mc = mujoco.MjvCamera()
+        mc.type = mujoco.mjtCamera.mjCAMERA_FREE
+        mc.lookat[:] = [p[0] + 0.3 * d[0], p[1] + 0.3 * d[1], 0.08]
+        mc.distance, mc.elevation = 1.5, -20
+        mc.azimuth = float(np.rad2deg(np.arctan2(d[1], d[0])) + 30)
+        cv2.imwrite(str(out / "robot_in_world.png"), cam.view(r.state_copy()[0], mc, 960, 600)[:, :, ::-1])
+    finally:
+        cam.close()
+
+
+if __name__ == "__main__":
+    make_pictures(float(sys.argv[1]) if len(sys.argv) > 1 else 1.8)
