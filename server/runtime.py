@@ -425,7 +425,7 @@ class Runtime:
         """Run every loop until ``close()`` (or for ``seconds`` of robot time)."""
         self._end = None if seconds is None else self.clock.now() + seconds
         loops = [self._gait_loop()]
-        if self._has_camera():
+        if self.has_camera:
             loops.append(self._vision_loop())
         if self._scenario:
             loops.append(self._scenario_loop())
@@ -438,7 +438,8 @@ class Runtime:
             for t in tasks:
                 t.cancel()
 
-    def _has_camera(self) -> bool:
+    @property
+    def has_camera(self) -> bool:
         return getattr(self.backend, "camera", None) is not None
 
     def _done(self) -> bool:

@@ -75,6 +75,8 @@ class Event(_Model):
         return self
 
     def apply(self, runtime) -> None:  # noqa: ANN001 - server.runtime.Runtime
+        if self.kind in ("fault", "clear") and not runtime.has_camera:
+            return  # a blind (tactile) run has no camera to cover
         if self.kind == "fault":
             runtime.inject_fault(self.fault, self.duration_s)
         elif self.kind == "clear":
