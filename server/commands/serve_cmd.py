@@ -126,7 +126,9 @@ async def serve(
     app = create_app(runtime, links=links)
     config = uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on", ws="websockets-sansio")
     server = _Server(config)
-    rt_task = asyncio.create_task(runtime.run(), name="runtime")
+    # The runtime's loops get an event loop (and a thread) of their own: a REST request, a status
+    # stream or a dashboard callback on this loop never delays a gait tick.
+    rt_task = asyncio.create_task(asyncio.to_thread(_run_runtime, runtime), name="runtime")
     srv_task = asyncio.create_task(server.serve(), name="rest")
     dash = tele = None
     info: dict[str, Any] = {}
@@ -194,6 +196,11 @@ async def serve(
             for sig in (signal.SIGINT, signal.SIGTERM):
                 with contextlib.suppress(Exception):
                     loop.remove_signal_handler(sig)
+
+
+def _run_runtime(runtime: Any) -> None:
+    """The runtime on a new event loop in the calling thread, until ``runtime.close()``."""
+    asyncio.run(runtime.run())
 
 
 def _settings_and_runtime(args: argparse.Namespace) -> tuple[Settings, Any]:
