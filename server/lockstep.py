@@ -43,6 +43,14 @@ def gait_params(s: Settings) -> GaitParams:
     )
 
 
+def summarise_truth(ticks: list[GroundTruth]) -> tuple[str, str, bool]:
+    """A cycle's ground truth from its ticks: majority class (Eq. 4.1), majority sub-terrain, and
+    whether every foot was on the road at every tick."""
+    cls = Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
+    sub = Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
+    return cls, sub, all(bool(g.on_road.all()) for g in ticks)
+
+
 @dataclass
 class CycleTruth:
     """Ground truth of one gait cycle, summarised over its ticks."""
@@ -118,16 +126,15 @@ class LockstepWalker:
     def _summarise(self, cycle: GaitCycle) -> CycleTruth:
         ticks = self._ticks
         self._ticks = []
-        classes = Counter(g.terrain_class for g in ticks)
-        subs = Counter(g.sub_terrain for g in ticks)
+        cls, sub, all_on = summarise_truth(ticks)
         last = ticks[-1]
         return CycleTruth(
             index=cycle.index,
             t_start=cycle.t_start,
             t_end=cycle.t_end,
-            terrain_class=classes.most_common(1)[0][0],
-            sub_terrain=subs.most_common(1)[0][0],
-            all_on_road=all(bool(g.on_road.all()) for g in ticks),
+            terrain_class=cls,
+            sub_terrain=sub,
+            all_on_road=all_on,
             pose=last.pose,
             lateral_m=last.lateral_m,
             heading_error_deg=float(np.rad2deg(last.heading_error)),

@@ -41,7 +41,7 @@ from control.tactile import StepScheduler, TactileController, TactileParams
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.clock import Clock, LiveClock, LockstepClock
 from server.config import ConfigError, Settings
-from server.lockstep import gait_params
+from server.lockstep import gait_params, summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
 from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
@@ -575,11 +575,7 @@ class Runtime:
 
     def _truth_of_cycle(self) -> tuple[str, str, bool] | None:
         ticks, self._cycle_truth = self._cycle_truth, []
-        if not ticks:
-            return None
-        cls = collections.Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
-        sub = collections.Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
-        return cls, sub, all(bool(g.on_road.all()) for g in ticks)
+        return summarise_truth(ticks) if ticks else None
 
     def active_controller(self) -> str:
         if self.controller == "fused":
