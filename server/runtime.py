@@ -114,6 +114,9 @@ class CycleRow:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
 
 
+_STATS_EVERY = 10
+
+
 class _LoopMeter:
     def __init__(self, name: str, target_hz: float) -> None:
         self.name, self.target_hz = name, target_hz
@@ -121,6 +124,8 @@ class _LoopMeter:
         self.late: collections.deque[float] = collections.deque(maxlen=2048)
         self.overruns = 0
         self.ticks = 0
+        self._cached: LoopStats | None = None
+        self._cached_at = 0
 
     def tick(self, t: float, lateness_s: float) -> None:
         self.ticks += 1
@@ -130,6 +135,13 @@ class _LoopMeter:
             self.overruns += 1
 
     def stats(self) -> LoopStats:
+        """The loop's figures, recomputed at most every ``_STATS_EVERY`` ticks (the snapshot asks
+        every gait tick; a percentile over 2048 samples per tick is work the gait need not do)."""
+        if self._cached is None or self.ticks - self._cached_at >= _STATS_EVERY:
+            self._cached, self._cached_at = self._compute(), self.ticks
+        return self._cached
+
+    def _compute(self) -> LoopStats:
         ts = [x for x in self.times if x >= (self.times[-1] - 1.0)] if self.times else []
         rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 2 and ts[-1] > ts[0] else 0.0
         late = np.asarray(self.late) if self.late else np.zeros(1)
