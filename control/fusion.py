@@ -7,7 +7,7 @@ Exactly one controller steers. The switch starts in ``visual`` and
   1. image quality (Eq. 4.17) below the low hysteresis threshold: ``q < quality_low`` (§4.4.1);
   2. the terrain criterion (§4.4.2): the newest terrain is not On, σ²_TC (Eq. 4.18) < its
      threshold, n_CH < its threshold, and the tactile action is large enough,
-     ``|θ̇_tactile| >= action_threshold_rad_s``; and (hexroad's addition, see below) the last
+     ``|θ̇_tactile| >= action_threshold``; and (hexroad's addition, see below) the last
      ``confirm_cycles`` predictions are all not On;
 
 * tactile → visual only when the image quality is above the high threshold **and** the terrain is
@@ -23,9 +23,9 @@ The thresholds are the seed's, with values the seed does not give chosen here:
   seed's "radical impact") reach up to W_off² = 1 and are refused;
 * n_CH < 4: one excursion to a border and back (On → Off_right → On) makes 2 changes, a second
   one within the history 4: frequent altering between terrains is refused;
-* |θ̇| >= 0.15 rad/s (= the alternation threshold of §4.2.3): one border sample alone gives
-  k_p W_b / η = 0.125 and is not enough;
-* ``confirm_cycles`` = 2: a single Off sample gives k_p W_off / η = 0.25 rad/s with σ²_TC and
+* |θ̇| >= 0.15 (θ̇ of Eq. 4.3, a fraction of the gait's full turn rate): one border sample alone
+  gives k_p W_b / η = 0.125 and is not enough, two in a row give 0.19;
+* ``confirm_cycles`` = 2: a single Off sample gives k_p W_off / η = 0.25 with σ²_TC and
   n_CH indistinguishable from the first sample of a real excursion, so no criterion of the seed
   can tell a lone misclassified cycle (the seed's §5.4 lab run, "two misclassified samples …
   filtered") from a real one at that moment; requiring two non-On predictions in a row does, at the
@@ -37,7 +37,8 @@ gait-cycle rate; the switch has no notion of time), with anything that has the
 
 Runtime recipe, per gait cycle::
 
-    cmd = scheduler.next(visual_turn if switch.active is VISUAL else tactile.action)  # §4.2.3
+    turn = visual_turn if switch.active is VISUAL else turn_rate(tactile.action, full_turn_rad_s)
+    cmd = scheduler.next(turn)  # §4.2.3
     ... walk the cycle with cmd.turn_rad_s ...
     if cmd.classify: window.push(cycle_features(cycle))
     tactile.update(model.predict_one(window.combined()) if cmd.classify and window.ready else None)
@@ -82,7 +83,7 @@ class FusionParams:
     quality_high: float = 0.5  # [-] q above this (and On): vision back (§4.4.1, 4.4.3)
     variance_threshold: float = 0.3  # [-] σ²_TC must be below (Eq. 4.18)
     changes_threshold: int = 4  # [changes] n_CH must be below (§4.4.2)
-    action_threshold_rad_s: float = 0.15  # [rad/s] |θ̇_tactile| must reach (§4.4.2)
+    action_threshold: float = 0.15  # |θ̇_tactile| must reach (§4.4.2) [fraction of the full turn rate]
     confirm_cycles: int = 2  # [cycles] newest non-On predictions in a row (hexroad, see above)
 
     def __post_init__(self) -> None:
@@ -126,14 +127,14 @@ class FusionSwitch:
         var, nch, act, run = tactile.variance(), tactile.n_changes(), tactile.action, tactile.non_on_run()
         why = (
             f"terrain {terrain.value}, σ²_TC {var:.3f} (< {p.variance_threshold}), n_CH {nch} "
-            f"(< {p.changes_threshold}), |θ̇| {abs(act):.3f} (>= {p.action_threshold_rad_s}), "
+            f"(< {p.changes_threshold}), |θ̇| {abs(act):.3f} (>= {p.action_threshold}), "
             f"{run} non-On in a row (>= {p.confirm_cycles})"
         )
         fires = (
             terrain is not TerrainClass.ON
             and var < p.variance_threshold
             and nch < p.changes_threshold
-            and abs(act) >= p.action_threshold_rad_s
+            and abs(act) >= p.action_threshold
             and run >= p.confirm_cycles
         )
         return fires, why

@@ -19,6 +19,16 @@ of Off and of Off_left/Off_right samples in the history including the new sample
 time). The first sample's s_prev is ``initial_sign`` (+1): a direct On → Off transition carries no
 side information and the seed's strategy cannot handle it (§4.2.3).
 
+Units. The seed calls θ̇ "the angular velocity directly applicable to the gait controller" and
+gives k_p = 0.5 without a unit; its gait was driven by a joystick (§5.2.2: "controlled manually by
+the joystick"). hexroad reads θ̇ the same way: a turn command as a fraction of the gait's full
+turn rate (``max_turn_deg`` per half cycle, 0.163 rad/s with the defaults), which the runtime
+multiplies by that rate (:func:`turn_rate`). With the §5.2.1 constants |θ̇| <= k_p W_off H_N / η =
+0.73 < 1: the law never asks for more than the gait can turn. Read as rad/s instead, one border
+sample (k_p W_b / η = 0.125 rad/s) turns the next 2.6 s gait cycle by 18°
+and by 54° over its stay in the history: measured, the robot then loops on the road instead of
+realigning (docs/touch.md).
+
 Until a first terrain is predicted (not enough gait cycles yet) the terrain is On and θ̇ = 0 (§5.4).
 ``update(None)`` (a cycle that was not classified) leaves the history unchanged.
 
@@ -26,8 +36,8 @@ For the fusion (§4.4.2): :meth:`TactileController.variance` is σ²_TC of Eq. 4
 contributions w_i s_i of the history; :meth:`TactileController.n_changes` is n_CH, the number of
 i with T_i != T_{i+1}.
 
-§4.2.3: the SVM is trained on straight steps, so while |θ̇| exceeds ``turn_threshold_rad_s``,
-turning steps alternate with straight ones and only the straight ones are classified;
+§4.2.3: the SVM is trained on straight steps, so while the turn rate exceeds
+``turn_threshold_rad_s``, turning steps alternate with straight ones and only the straight ones are classified;
 :class:`StepScheduler` makes that decision for whichever controller steers.
 """
 
@@ -46,12 +56,12 @@ class TactileParams:
 
     history: int = 10  # N [samples]
     eta: float = 2.0  # η, ageing factor [-]
-    kp: float = 0.5  # k_p [rad/s]
+    kp: float = 0.5  # k_p [-]: θ̇ is a fraction of the gait's full turn rate (module docstring)
     w_off: float = 1.0  # W_off [-]
     w_b: float = 0.5  # W_b [-]
     n_off: int = 5  # N_off [samples]
     n_b: int = 4  # N_b [samples]
-    turn_threshold_rad_s: float = 0.15  # §4.2.3
+    turn_threshold_rad_s: float = 0.04  # §4.2.3, on the turn rate the gait is given
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample)
 
     def __post_init__(self) -> None:
@@ -109,7 +119,7 @@ class TactileController:
 
     @property
     def action(self) -> float:
-        """θ̇ [rad/s] of Eq. 4.3 (+ = counter-clockwise)."""
+        """θ̇ of Eq. 4.3 [fraction of the gait's full turn rate] (+ = counter-clockwise)."""
         return self._action
 
     def update(self, terrain: TerrainClass | str | None) -> float:
@@ -168,6 +178,11 @@ class TactileController:
                 break
             n += 1
         return n
+
+
+def turn_rate(action: float, full_turn_rad_s: float) -> float:
+    """The turn rate [rad/s] the gait is given for θ̇ (a fraction of its full turn rate)."""
+    return action * full_turn_rad_s
 
 
 def control_law(history: Iterable[TerrainSample], kp: float, eta: float) -> float:

@@ -123,13 +123,15 @@ class TactileSettings(_Section):
 
     history: int = Field(10, ge=1, description="History length N [samples] (Eq. 4.3)")
     eta: float = Field(2.0, gt=0, description="Ageing factor η [-] (Eq. 4.3)")
-    kp: float = Field(0.5, description="Proportional gain k_p [rad/s] (Eq. 4.3)")
+    kp: float = Field(
+        0.5, description="Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)"
+    )
     w_off: float = Field(1.0, ge=0, description="Off-road weight W_off [-] (Eq. 4.4, 4.6)")
     w_b: float = Field(0.5, ge=0, description="Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)")
     n_off: int = Field(5, ge=0, description="Off-road count N_off [samples] (Eq. 4.6)")
     n_b: int = Field(4, ge=0, description="Border count N_b [samples] (Eq. 4.6)")
     turn_threshold_rad_s: float = Field(
-        0.15, ge=0, description="Action above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
+        0.04, ge=0, description="Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
     )
 
 
@@ -216,8 +218,8 @@ class FusionSettings(_Section):
     changes_threshold: int = Field(
         4, ge=1, description="Terrain changes n_CH in the history must be below this [changes] (§4.4.2)"
     )
-    action_threshold_rad_s: float = Field(
-        0.15, ge=0, description="Tactile action |θ̇| must reach this for the terrain criterion [rad/s] (Eq. 4.3, §4.4.2)"
+    action_threshold: float = Field(
+        0.15, ge=0, description="Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)"
     )
     confirm_cycles: int = Field(
         2, ge=1, description="Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)"

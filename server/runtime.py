@@ -37,7 +37,7 @@ from control.fusion import ActiveController, FusionParams, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from control.gait.records import PHASES, GaitCycle
 from control.gait.tripod import Stage, TripodGait
-from control.tactile import StepScheduler, TactileController, TactileParams
+from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.clock import Clock, LiveClock, LockstepClock
 from server.config import ConfigError, Settings
@@ -597,7 +597,7 @@ class Runtime:
     def _command_for_next_cycle(self) -> tuple[float, float]:
         """(speed, turn) for the next gait cycle: the robot walks at a constant speed (§4.2.2) and
         the active controller gives the turn rate (visual: ω of §4.3.3, 0 when no path is seen;
-        tactile: θ̇ of Eq. 4.3)."""
+        tactile: θ̇ of Eq. 4.3 times the gait's full turn rate, control/tactile.py)."""
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
             # the mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on
@@ -605,7 +605,7 @@ class Runtime:
             omegas, self._visual_omegas = self._visual_omegas, []
             return speed, float(np.mean(omegas)) if omegas else self._visual[1]
         self._visual_omegas = []
-        return speed, self.tactile.action
+        return speed, turn_rate(self.tactile.action, self.limits()[1])
 
     async def _vision_loop(self) -> None:
         clock = self.clock
@@ -709,7 +709,7 @@ class Runtime:
             image_quality=float(self._quality),
             steering=self._steer,
             visual_steering=self._visual,
-            tactile_steering=float(self.tactile.action),
+            tactile_steering=turn_rate(self.tactile.action, self.limits()[1]),
             pose=pose,
             gait_cycle=self.gait.cycle_index,
             phase=None if phase is None else PHASES[phase],

@@ -72,7 +72,7 @@ class Snapshot:
     image_quality: float  # q of the latest frame (0 when no frame), Eq. 4.17
     steering: tuple[float, float]  # commanded (v [m/s], ω [rad/s]) this cycle
     visual_steering: tuple[float, float]
-    tactile_steering: float  # θ̇ of Eq. 4.3
+    tactile_steering: float  # θ̇ of Eq. 4.3 as the turn rate it asks of the gait [rad/s]
     pose: tuple[float, float, float] | None  # x [m], y [m], heading [rad] (sim: ground truth)
     gait_cycle: int
     phase: str | None

@@ -4,7 +4,7 @@ from fractions import Fraction as F
 
 import pytest
 
-from control.tactile import StepScheduler, TactileController, TactileParams
+from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
 from perception.terrain.classes import TerrainClass as T
 
 ON, OFF, L, R = T.ON, T.OFF, T.OFF_LEFT, T.OFF_RIGHT
@@ -105,6 +105,16 @@ def test_non_on_run_and_strings():
     assert c.non_on_run() == 0
     with pytest.raises(ValueError):
         c.update("grass")
+
+
+def test_the_largest_action_stays_within_the_gaits_full_turn():
+    # θ̇ is a fraction of the gait's full turn rate: with the §5.2.1 constants a history of ten Off
+    # samples gives the largest |θ̇| = k_p W_off H_10 / η = 0.5 · 2.9290 / 2 = 0.7322 < 1
+    c = run([R] + [OFF] * 10)
+    assert c.action == pytest.approx(0.5 * sum(1 / i for i in range(1, 11)) / 2) and c.action < 1
+    full = 0.1627  # rad/s: 12° per 1.287 s half cycle, the gait's defaults
+    assert turn_rate(c.action, full) == pytest.approx(0.7322 * full, rel=1e-4)
+    assert turn_rate(-0.125, full) == pytest.approx(-0.0203, abs=1e-4)  # one left-border sample
 
 
 def test_step_scheduler_alternates_above_threshold():

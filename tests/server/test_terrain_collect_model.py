@@ -32,7 +32,9 @@ def test_default_model_is_shipped_small_and_loads():
     assert model.metadata["cv_accuracy"] >= 0.962
 
 
-def walk_and_classify(world_name: str, lateral_m: float, cycles: int = 5) -> tuple[list[str], list[str]]:
+def walk_and_classify(world_name: str, side: int, from_edge_m: float, cycles: int = 5) -> tuple[list[str], list[str]]:
+    """Walk straight along the road, the body axis ``from_edge_m`` beyond the road edge on ``side``
+    (+1 left, -1 right; 0: on the centre line)."""
     from server.lockstep import LockstepWalker
     from server.robot.sim.simulator import SimRobot
     from server.robot.sim.world import load_world
@@ -41,6 +43,7 @@ def walk_and_classify(world_name: str, lateral_m: float, cycles: int = 5) -> tup
     settings = Settings()
     model = load_model(default_model_path())
     world = load_world(world_name)
+    lateral_m = side * (world.half_width + from_edge_m)
     robot = SimRobot(world, settings, seed=FRESH_SEED)
     robot.place(*station_pose(world, Station("test", 4.0, lateral_m, 0.0)))
     walker = LockstepWalker(robot, settings)
@@ -59,17 +62,17 @@ def walk_and_classify(world_name: str, lateral_m: float, cycles: int = 5) -> tup
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "world, lateral_m, expected",
+    "world, side, from_edge_m, expected",
     [
-        ("park-straight", 0.0, "On"),  # asphalt
-        ("park-straight", 0.95, "Off"),  # grass
-        ("park-straight", 0.5, "Off_left"),  # grass-asphalt
-        ("park-straight", -0.5, "Off_right"),  # asphalt-dirt
-        ("park-gravel", 0.5, "Off_left"),  # gravel-asphalt: road-grey, but soft and higher
+        ("park-straight", 0, 0.0, "On"),  # asphalt
+        ("park-straight", 1, 0.45, "Off"),  # grass
+        ("park-straight", 1, 0.0, "Off_left"),  # grass-asphalt: astride the left edge
+        ("park-straight", -1, 0.0, "Off_right"),  # asphalt-dirt
+        ("park-gravel", 1, 0.0, "Off_left"),  # gravel-asphalt: road-grey, but soft and higher
     ],
 )
-def test_shipped_model_classifies_fresh_sim_cycles(world, lateral_m, expected):
-    predicted, truth = walk_and_classify(world, lateral_m)
+def test_shipped_model_classifies_fresh_sim_cycles(world, side, from_edge_m, expected):
+    predicted, truth = walk_and_classify(world, side, from_edge_m)
     assert all(t == expected for t in truth), truth  # the placement is what the case says
     top, n = Counter(predicted).most_common(1)[0]
     assert top == expected and n > len(predicted) / 2, predicted

@@ -76,7 +76,8 @@ def test_a_turn_rate_bends_the_path_accordingly(capsys, turn):
 @pytest.mark.slow
 def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_finds_ground():
     """park-gravel's left verge is gravel 3 cm above the road: walk onto it at 60° to the road."""
-    w = walker("park-gravel", pose=(0.0, 0.1, 60.0))
+    hw = load_world("park-gravel").half_width
+    w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0))
     g, robot = w.gait, w.robot
     prev = [None]
     ends = []  # (lowered triple, foot contacts) at the end of each D phase
@@ -102,7 +103,8 @@ def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_
 def test_front_leg_errors_differ_between_asphalt_grass_dirt_and_the_borders():
     """Per-cycle means of the front femur and tibia errors per gait phase (GaitCycle.arrays): for
     every pair of terrains, some phase and joint has means further apart than their spreads."""
-    places = {"asphalt": 0.0, "grass": 1.5, "dirt": -1.5, "grass-asphalt": 0.5, "asphalt-dirt": -0.5}
+    hw = load_world("park-straight").half_width  # lateral places from the road edges
+    places = {"asphalt": 0.0, "grass": hw + 1.0, "dirt": -hw - 1.0, "grass-asphalt": hw, "asphalt-dirt": -hw}
     joints = (joint(0, FEMUR), joint(0, TIBIA), joint(3, FEMUR), joint(3, TIBIA))
     stats = {}
     for name, y in places.items():

@@ -37,12 +37,12 @@ def test_the_shipped_worlds_load():
 
 
 def test_ground_truth_queries_on_park_straight():
-    w = load_world("park-straight")  # road y in [-0.5, 0.5], grass left, dirt right
-    assert w.terrain_at(np.array([[1.0, 0.0], [1.0, 1.0], [1.0, -1.0]])) == ["asphalt", "grass", "dirt"]
+    w = load_world("park-straight")  # road y in [-1, 1], grass left, dirt right
+    assert w.terrain_at(np.array([[1.0, 0.0], [1.0, 0.9], [1.0, 1.1], [1.0, -1.1]])) == ["asphalt", "asphalt", "grass", "dirt"]
     lateral, arc, heading = w.road_frame(np.array([[2.0, 0.3]]))
     assert lateral[0] == pytest.approx(0.3) and arc[0] == pytest.approx(5.0) and heading[0] == pytest.approx(0.0)
     gravel = load_world("park-gravel")
-    assert gravel.terrain_at(np.array([[0.0, 0.8]])) == ["gravel"]
+    assert gravel.terrain_at(np.array([[0.0, 1.3]])) == ["gravel"]
 
 
 @pytest.mark.parametrize(
