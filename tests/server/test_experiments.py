@@ -35,3 +35,16 @@ def test_false_positive_fools_vision_alone_onto_the_gravel():
     # it walked onto the road-coloured verge, on the left: touch feels it, vision does not
     true = {c["true_sub_terrain"] for c in result["cycles"]}
     assert "gravel" in true or any(s.startswith("gravel") for s in true)
+
+
+def test_false_positive_fused_recovers_from_the_gravel():
+    """Fig. 5.12: vision leads the robot onto the road-coloured gravel, touch feels it, takes over,
+    steers back, and hands back to vision on the road."""
+    result, _ = follow("fused", scenario=load_scenario("false-positive"), seed=0)
+    cycles = result["cycles"]
+    on_gravel = [i for i, c in enumerate(cycles) if c["true_sub_terrain"] and "gravel" in c["true_sub_terrain"]]
+    assert on_gravel, "vision did not lead the robot onto the gravel"
+    tactile = [i for i, c in enumerate(cycles) if c["active_controller"] == "tactile"]
+    assert tactile and tactile[0] >= on_gravel[0]  # touch took over once the feet were on it
+    assert cycles[-1]["active_controller"] == "visual" and result["switches"] >= 2
+    assert result["ended_on_road"] and abs(result["final_heading_error_deg"]) < 20
