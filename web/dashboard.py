@@ -42,6 +42,46 @@ PUSH_DEG = 30.0
 _XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not a date
 
 
+#: Segments of the track node: the runtime keeps the last 2000 cycle-end points.
+TRACK_CAPACITY = 2000
+
+
+def srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
+    """sRGB 0..255 -> linear-light 0..255 (IEC 61966-2-1).
+
+    viser's client converts a node's single colour from sRGB but shows per-vertex colours as given
+    (linear), which washes (40, 100, 245) out to a pale blue; per-vertex colours go through this.
+    """
+    c = np.asarray(rgb, dtype=float) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.round(lin * 255.0).astype(np.uint8)
+
+
+def track_segments(track: Any, capacity: int = TRACK_CAPACITY, z: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+    """The track as ``capacity`` line segments (points and per-vertex colours, both (capacity, 2, 3)).
+
+    Segment k joins cycle-end points k and k+1 and takes the colour of the predicted terrain at
+    its end (``TERRAIN_COLOURS``, black when unknown); the newest ``capacity`` segments are kept.
+    Unused segments collapse onto the last point. The shapes never change, so the dashboard
+    updates one node in place: a node removed and re-added under its name, or given arrays of a
+    new length, is drawn white by the viser client.
+    """
+    pts = np.array([[p.x, p.y, z] for p in track], dtype=np.float32).reshape(-1, 3)[-(capacity + 1):]
+    terr = [p.terrain for p in track][-(capacity + 1):]
+    segs = np.zeros((capacity, 2, 3), dtype=np.float32)
+    cols = np.zeros((capacity, 2, 3), dtype=np.uint8)
+    if len(pts) == 0:
+        return segs, cols
+    segs[:] = pts[-1]
+    n = len(pts) - 1
+    if n > 0:
+        segs[:n, 0] = pts[:-1]
+        segs[:n, 1] = pts[1:]
+        rgb = srgb_to_linear(np.array([TERRAIN_COLOURS.get(t, (0, 0, 0)) for t in terr[1:]]))
+        cols[:n] = rgb[:, None, :]
+    return segs, cols
+
+
 def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
     return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
@@ -192,7 +232,7 @@ class Dashboard:
         srv.scene.add_box("/robot/body", (35, 35, 40), (0.30, 0.17, 0.045))
         srv.scene.add_box("/robot/nose", (245, 200, 0), (0.03, 0.08, 0.05), position=(0.16, 0.0, 0.01))
         self._legs = srv.scene.add_line_segments("/robot/legs", self._leg_segments(np.tile([0.0, 0.3, 1.4], 6)), (200, 200, 205), thickness=0.014)
-        self._track = srv.scene.add_line_segments("/track", np.zeros((1, 2, 3)), (0, 0, 0), thickness=0.045, visible=False)
+        self._track = srv.scene.add_line_segments("/track", *track_segments(()), thickness=0.05, visible=False)
         self._track_key: tuple = ()
         srv.scene.add_grid("/grid", width=40, height=40, cell_size=1.0, position=(0, 0, -0.01), visible=world is None)
 
@@ -327,13 +367,11 @@ class Dashboard:
         if len(tr) < 2:
             self._track.visible = False
             return
-        pts = np.array([[p.x, p.y, 0.03] for p in tr], dtype=np.float32)
-        segs = np.stack([pts[:-1], pts[1:]], axis=1)
-        cols = np.array([TERRAIN_COLOURS.get(p.terrain, (0, 0, 0)) for p in tr[1:]], dtype=np.uint8)
-        # a new node per change (once per gait cycle): assigning points and colours of a new length
-        # to the old node can reach the client out of step and draw it white
-        self._track.remove()
-        self._track = self.server.scene.add_line_segments("/track", segs, np.repeat(cols[:, None, :], 2, axis=1), thickness=0.05)
+        segs, cols = track_segments(tr)
+        with self.server.atomic():
+            self._track.points = segs
+            self._track.colors = cols
+            self._track.visible = True
 
     def _update(self, snap: Snapshot, now: float) -> None:
         srv = self.server

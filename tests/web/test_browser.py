@@ -1,6 +1,7 @@
 """Headless Chromium (Debian's, through Playwright) against a real `hexroad serve` on the simulated
-robot: the dashboard's camera image updates and its Start button starts the robot; the teleop page
-drives the robot with the keyboard and releasing the keys stops it."""
+robot: the dashboard's camera image updates, its Start button starts the robot and the track is
+drawn in the On colour; the teleop page drives the robot with the keyboard and releasing the keys
+stops it."""
 
 from __future__ import annotations
 
@@ -102,6 +103,17 @@ def _camera_src(page) -> str | None:
     )
 
 
+def _blue_track_pixels(png: bytes) -> int:
+    """Pixels of the 3D view within 40 of the On colour (40, 100, 245): left of the control panel,
+    above the axes gizmo in the bottom-left corner (its z axis is blue too)."""
+    import cv2
+    import numpy as np
+
+    bgr = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    view = bgr[: bgr.shape[0] - 120, : int(bgr.shape[1] * 0.6)]
+    return int((np.abs(view - np.array([245, 100, 40])).max(axis=2) <= 40).sum())
+
+
 def test_dashboard_camera_updates_and_start_starts(service, browser):
     rest = service["rest"]
     page = browser.new_page(viewport={"width": 1400, "height": 900})
@@ -113,6 +125,12 @@ def test_dashboard_camera_updates_and_start_starts(service, browser):
         page.get_by_role("button", name="Start").click(timeout=30_000)
         st = _wait(lambda: (s := _get(f"{rest}/api/status"))["running"] and s, 30, "running after Start")
         assert st["mode"] == "autonomous"
+        # the track, coloured by the predicted terrain (On: blue), as a person sees it in the 3D view
+        c0 = st["gait_cycle"]
+        _wait(lambda: _get(f"{rest}/api/status")["gait_cycle"] >= c0 + 6, 120, "six gait cycles of track")
+        time.sleep(3.0)
+        png = page.screenshot()
+        assert _blue_track_pixels(png) >= 40, "no On-blue track in the 3D view"
     finally:
         page.close()
         _post(f"{rest}/api/stop")

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from fake_runtime import FakeRuntime
 
-from web.dashboard import TERRAIN_COLOURS, Dashboard, draw_camera, terrain_map
+from server.snapshot import TrackPoint
+from web.dashboard import TERRAIN_COLOURS, Dashboard, draw_camera, srgb_to_linear, terrain_map, track_segments
 from web.telemetry import Telemetry
 
 
@@ -40,6 +41,30 @@ def test_terrain_map_and_camera_overlay():
     assert out.shape == rt.snapshot().frame.rgb.shape
     assert not np.array_equal(out, rt.snapshot().frame.rgb)  # mask and path drawn
     assert set(TERRAIN_COLOURS) == {"On", "Off", "Off_left", "Off_right"}
+
+
+def test_srgb_to_linear_hand_computed():
+    # IEC 61966-2-1: 128 -> ((0.50196 + 0.055) / 1.055) ** 2.4 = 0.2158 -> 55; 10 -> 0.0392 / 12.92 -> 1
+    assert srgb_to_linear((128, 10, 0)).tolist() == [55, 1, 0]
+    assert srgb_to_linear(TERRAIN_COLOURS["On"]).tolist() == [5, 32, 233]
+    assert srgb_to_linear((255, 255, 255)).tolist() == [255, 255, 255]
+
+
+def test_track_segments_keep_one_shape_and_colour_by_predicted_terrain():
+    pts = [TrackPoint(float(i), 0.1 * i, 0.0, t, None, "visual") for i, t in enumerate(["On", "On", "Off_left", "Bogus"])]
+    segs, cols = track_segments(pts, capacity=5)
+    assert segs.shape == cols.shape == (5, 2, 3)
+    assert np.allclose(segs[0], [[0.0, 0.0, 0.03], [0.1, 0.0, 0.03]])
+    assert np.allclose(segs[2], [[0.2, 0.0, 0.03], [0.3, 0.0, 0.03]])
+    assert np.allclose(segs[3:], [0.3, 0.0, 0.03])  # unused: collapsed on the last point
+    assert cols[0, 0].tolist() == [5, 32, 233]  # On, linearised
+    assert cols[1, 1].tolist() == srgb_to_linear(TERRAIN_COLOURS["Off_left"]).tolist()
+    assert cols[2].tolist() == [[0, 0, 0]] * 2  # an unknown class is black, not an error
+    # more points than segments: the newest are kept, the shape does not change
+    segs, cols = track_segments(pts, capacity=2)
+    assert segs.shape == (2, 2, 3) and np.isclose(segs[-1, 1, 0], 0.3) and np.isclose(segs[0, 0, 0], 0.1)
+    empty, _ = track_segments([], capacity=3)
+    assert empty.shape == (3, 2, 3)
 
 
 def test_dashboard_serves_and_updates_connected_clients():
