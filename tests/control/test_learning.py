@@ -1,0 +1,91 @@
+"""The learning wizard's flow (§4.4.4, Fig. 4.6) on hand-made sequences of user actions."""
+
+from __future__ import annotations
+
+import pytest
+
+from control.learning import LearningError, LearningState, LearningWizard, plan_from, search_mode_for
+
+
+def _collect(w: LearningWizard, n: int) -> None:
+    for _ in range(n):
+        w.recorded()
+
+
+def test_the_whole_flow_with_a_repeated_terrain():
+    w = LearningWizard(plan_from(["asphalt", "grass", "grass-asphalt"], cycles=3))
+    assert w.state is LearningState.PLACE and w.terrain == "asphalt" and not w.walking
+    assert "place the robot on asphalt (1 of 3)" in w.message
+    assert w.placed() == 1 and w.walking
+    _collect(w, 2)
+    assert w.state is LearningState.COLLECT and "2 of 3" in w.message
+    w.recorded()
+    assert w.state is LearningState.ASK and not w.walking and "go on to grass" in w.message
+    w.next()
+    assert w.state is LearningState.PLACE and w.terrain == "grass"
+    w.placed()
+    _collect(w, 3)
+    # the grass round was bad: thrown away, the same terrain again
+    assert w.repeat() == 3
+    assert w.state is LearningState.PLACE and w.terrain == "grass" and w.collected["grass"] == 0 and w.discarded == 3
+    assert w.placed() == 3  # a new round
+    _collect(w, 3)
+    w.next()
+    w.placed()
+    _collect(w, 3)
+    assert "go on to training" in w.message
+    w.next()
+    assert w.state is LearningState.READY
+    assert w.collected == {"asphalt": 3, "grass": 3, "grass-asphalt": 3}
+    w.train()
+    assert w.state is LearningState.TRAINING
+    w.trained(False, "too few cycles")
+    assert w.state is LearningState.FAILED and w.message == "too few cycles"
+    w.train()  # again, after a failure
+    w.trained(True, "model saved")
+    assert w.state is LearningState.DONE and w.finished
+    d = w.to_dict()
+    assert d["state"] == "done" and d["round"] == 4 and d["discarded"] == 3
+
+
+def test_requests_out_of_turn_are_refused_and_name_the_state():
+    w = LearningWizard(plan_from(["asphalt", "grass"], cycles=2))
+    with pytest.raises(LearningError, match="recorded: only in state collect"):
+        w.recorded()
+    with pytest.raises(LearningError, match="next: only in state ask"):
+        w.next()
+    with pytest.raises(LearningError, match="train: only when every terrain is collected"):
+        w.train()
+    w.placed()
+    with pytest.raises(LearningError, match="placed: only in state place"):
+        w.placed()
+    w.cancel()
+    assert w.state is LearningState.CANCELLED and w.finished
+    with pytest.raises(LearningError, match="already ended"):
+        w.cancel()
+
+
+@pytest.mark.parametrize(
+    "terrains, cycles, drive, field",
+    [
+        (["asphalt"], 5, "manual", "terrains: need at least 2"),
+        ("asphalt,grass", 5, "manual", "terrains: expected a list"),
+        (["asphalt", "a-b-c"], 5, "manual", "'a-b-c' is neither"),
+        (["asphalt", ""], 5, "manual", "'' is neither"),
+        (["grass", "grass"], 5, "manual", "grass listed twice"),
+        (["asphalt", "grass"], 0, "manual", "cycles: must be a whole number"),
+        (["asphalt", "grass"], 2.5, "manual", "cycles: must be a whole number"),
+        (["asphalt", "grass"], 5, "joystick", "drive: must be one of"),
+    ],
+)
+def test_bad_plans_name_the_field(terrains, cycles, drive, field):
+    with pytest.raises(LearningError, match=field):
+        plan_from(terrains, cycles, drive)
+
+
+def test_search_mode_keeps_the_robot_on_the_terrain_being_learnt():
+    # Table 5.1 naming: "<left legs>-<right legs>"; asphalt is road by default
+    assert search_mode_for("asphalt") == "road"
+    assert search_mode_for("grass") == "off_road"
+    assert search_mode_for("grass-asphalt") == "left_border"  # left legs on the grass: Off_left
+    assert search_mode_for("asphalt-dirt") == "right_border"
