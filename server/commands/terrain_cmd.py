@@ -23,11 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from perception.terrain.classes import ClassMap
-from perception.terrain.classifier import TrainingError, cross_validate, evaluate, train
+from perception.terrain.classifier import evaluate
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
 from perception.terrain.report import confusion_png
 from server.config import Settings
-from server.terrain_dataset import default_model_path, load_features, load_model, quantize_support_vectors, save_model
+from server.terrain_dataset import default_model_path, load_features, load_model, quantize_support_vectors
+from server.terrain_training import save_result, train_dataset
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -73,57 +74,28 @@ def _warn_skipped(ds) -> list[str]:
 
 def run_train(args: argparse.Namespace) -> int:
     settings = Settings.load(args.config)
-    ts = settings.terrain
     class_map = ClassMap(road=frozenset(r.strip() for r in args.road.split(","))) if args.road else ClassMap()
-    x, labels, ds = load_features(args.dataset, ts.resample_hz)
-    skipped = _warn_skipped(ds)
-    out = Path(args.out)
-    report = None
-    try:
-        if args.cv:
-            if args.cv < 2:
-                raise ValueError("--cv must be 0 (none) or >= 2 folds")
-            report = cross_validate(
-                x, labels, folds=args.cv, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, seed=args.seed
-            )
-        meta = {
-            "dataset": str(args.dataset),
-            "files": [str(f) for f in ds.files],
-            "worlds": sorted({r.world for r in ds.records}),
-            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "resample_hz": ts.resample_hz,
-            "cv_folds": args.cv,
-            "cv_accuracy": report.accuracy if report else None,
-            "cv_sub_accuracy": report.sub_accuracy if report else None,
-            "skipped_records": len(skipped),
-        }
-        model = train(x, labels, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, metadata=meta)
-    except TrainingError as e:
-        hint = ""
-        if "too few cycles" in str(e):
-            few = [lab for lab in sorted(set(labels)) if labels.count(lab) < 5]
-            hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
-        raise ValueError(f"{args.dataset}: {e}{hint}") from None
+    res = train_dataset(args.dataset, settings, class_map=class_map, cv=args.cv, seed=args.seed)
+    for s in res.skipped:
+        print(f"hexroad: warning: {s}", file=sys.stderr)
+    model, report = res.model, res.report
     if args.quantize_bits is not None:
+        x, _, _ = load_features(args.dataset, settings.terrain.resample_hz)
         before = model.predict_sub(x)
         quantize_support_vectors(model, args.quantize_bits)
         model.metadata["quantized_training_agreement"] = float(np.mean(model.predict_sub(x) == before))
-    save_model(model, out)
-    result: dict = {"model": str(out), "feature_version": FEATURE_VERSION, "n_cycles": int(x.shape[0]), "skipped": skipped}
+    save_result(res, args.out, args.png)
+    result: dict = {"model": str(args.out), "feature_version": FEATURE_VERSION, "n_cycles": res.n_cycles, "skipped": res.skipped}
     if report:
-        txt = out.with_name(out.name + ".cv.txt")
-        png = Path(args.png) if args.png else out.with_name(out.name + ".cv.png")
-        txt.write_text(report.to_text())
-        png.write_bytes(confusion_png(report))
         result.update(report.to_dict())
-        result.update({"report_text": str(txt), "png": str(png)})
+        result.update({"report_text": res.files["report_text"], "png": res.files["png"]})
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         if report:
             print(report.to_text(), end="")
             print(f"report: {result['report_text']}, {result['png']}")
-        print(f"model: {out} ({x.shape[0]} gait cycles, feature version {FEATURE_VERSION})")
+        print(f"model: {args.out} ({res.n_cycles} gait cycles, feature version {FEATURE_VERSION})")
     return 0
 
 
