@@ -226,6 +226,20 @@ class FusionSettings(_Section):
     )
 
 
+class LearningSettings(_Section):
+    """The learning wizard (§4.4.4); see control/learning.py and server/learning.py."""
+
+    cycles_per_terrain: int = Field(
+        30, ge=5, description="Straight gait cycles recorded per terrain and round (§4.4.4: \"the specified number of steps\"); >= 5 to train"
+    )
+    drive: str = Field(
+        "semi-autonomous",
+        pattern="^(semi-autonomous|manual)$",
+        description="Who walks the robot while it learns: semi-autonomous (visual following, §4.3.3) or manual (teleop)",
+    )
+    out_root: str = Field("learning", description="Directory under which each session gets <world>-<UTC time>/")
+
+
 class BusSettings(_Section):
     """Dynamixel AX-12A bus on Protocol 1.0 (the real robot)."""
 
@@ -315,6 +329,7 @@ class Settings(BaseSettings):
     vision: VisionSettings = VisionSettings()
     quality: QualitySettings = QualitySettings()
     fusion: FusionSettings = FusionSettings()
+    learning: LearningSettings = LearningSettings()
     bus: BusSettings = BusSettings()
     service: ServiceSettings = ServiceSettings()
 

@@ -37,10 +37,12 @@ from control.fusion import ActiveController, FusionParams, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from control.gait.records import PHASES, GaitCycle
 from control.gait.tripod import Stage, TripodGait
+from control.learning import LearningState, plan_from, search_mode_for
 from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.clock import Clock, LiveClock, LockstepClock
 from server.config import ConfigError, Settings
+from server.learning import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
 from server.lockstep import gait_params, summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
@@ -199,6 +201,8 @@ class Runtime:
         self._fault_until: float | None = None
         self._torque_off = False
         self._first_cycle = 0  # index of the first cycle after a standstill (not classified)
+        self.learning: LearningSession | None = None  # the learning wizard's session (§4.4.4)
+        self._learning_rng = np.random.default_rng(0)
         self._meters = {
             "gait": _LoopMeter("gait", settings.gait.tick_hz),
             "vision": _LoopMeter("vision", settings.camera.fps),
@@ -270,8 +274,8 @@ class Runtime:
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
-        if mode == "learning":
-            raise ValueError("mode: learning (the wizard of §4.4.4) is not available yet")
+        if mode == "learning" and (self.learning is None or self.learning.wizard.finished):
+            raise ValueError("mode: learning needs a wizard session: start one with POST /api/learning/start")
 
         def apply() -> None:
             self.mode = mode
@@ -308,6 +312,8 @@ class Runtime:
 
         def apply() -> None:
             self._teleop = (float(speed_m_s), float(turn_rad_s), self.clock.now())
+            if self.mode == "learning":  # the manual drive of the wizard: it decides when to walk
+                return
             if self.mode != "teleop":
                 self.mode = "teleop"
             self.gait.resume()
@@ -369,6 +375,111 @@ class Runtime:
             self._log(f"terrain model {path}")
 
         self._submit(apply)
+
+    # -- the learning wizard (§4.4.4; control/learning.py, server/learning.py) ------------------------
+    def start_learning(
+        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+    ) -> dict:
+        """Start a wizard session: mode learning, the robot stands until it is placed on the first terrain."""
+        ls = self.settings.learning
+        plan = plan_from(terrains, ls.cycles_per_terrain if cycles is None else cycles, drive or ls.drive)
+        world = self.world.name if self.world is not None else "real"
+        out_dir = Path(out) if out else default_out_dir(ls.out_root, world)
+        with self._lock:
+            if self.learning is not None and not self.learning.wizard.finished:
+                raise ValueError(f"learning: a session is running (state {self.learning.wizard.state.value}); cancel it first")
+            class_map = getattr(self.terrain_model, "class_map", None)
+            session = LearningSession(plan, out_dir, world=world, class_map=class_map)
+            self.learning = session  # the wizard answers at once; the robot follows at the next tick
+
+        def apply() -> None:
+            self.mode = "learning"
+            self.gait.resume()
+            self._log(f"learning: {', '.join(plan.terrains)}, {plan.cycles} cycles each, {plan.drive}, into {out_dir}")
+
+        self._submit(apply)
+        return session.view()
+
+    def learning_action(self, action: str) -> dict:
+        """The user's step in the wizard: placed, place (sim: put the robot on the terrain), repeat,
+        next, train, cancel. Refused (ValueError naming the state) when it does not fit."""
+        s = self.learning
+        if s is None:
+            raise ValueError("learning: no session; start one with POST /api/learning/start")
+        if action == "place":
+            self._need_sim("learning place")
+            if s.wizard.state is not LearningState.PLACE:
+                raise ValueError(f"place: only in state place (state is {s.wizard.state.value})")
+            self.place(*pose_for(self.world, s.wizard.terrain, s.plan.cycles, self._learning_rng))
+        elif action == "placed":
+            s.placed()
+
+            def fresh() -> None:  # data start with the next whole cycle on the new terrain
+                self.window.clear()
+                self._first_cycle = self.gait.cycle_index
+
+            self._submit(fresh)
+        elif action == "repeat":
+            s.repeat()
+        elif action == "next":
+            s.next()
+        elif action == "train":
+            s.start_training()
+            threading.Thread(target=self._train_learning, args=(s,), name="hexroad-learning-train", daemon=True).start()
+        elif action == "cancel":
+            s.cancel()
+
+            def idle() -> None:
+                if self.mode == "learning":
+                    self.mode = "idle"
+                self._log("learning cancelled")
+
+            self._submit(idle)
+        else:
+            raise ValueError(f"action: must be one of {', '.join(LEARNING_ACTIONS)}, got {action!r}")
+        return s.view()
+
+    def _train_learning(self, session: LearningSession) -> None:
+        model = session.train_blocking(self.settings)
+        if model is None:
+            self._submit(lambda: self._log(f"learning: {session.wizard.message}"))
+            return
+
+        def apply() -> None:
+            self.terrain_model = model
+            self.window.clear()
+            if self.mode == "learning":
+                self.mode = "idle"
+            self._log(f"learning: {session.wizard.message}")
+
+        self._submit(apply)
+
+    def _learning_command(self, t: float) -> None:
+        """The gait command in learning mode: stand while the wizard waits for the user; while it
+        collects, walk by teleop (manual) or by the visual following in the terrain's search mode."""
+        s = self.learning
+        if s is None or not s.walking:
+            self.vision.search_mode = None
+            self._steer = (0.0, 0.0)
+            self.gait.command(0.0, 0.0)  # ends the cycle in progress, then stands
+            return
+        if s.plan.drive == "manual":
+            v, w, t_cmd = self._teleop
+            if t - t_cmd > self.settings.service.deadman_s:
+                v, w = 0.0, 0.0
+            if self.gait.phase is None:  # only straight cycles are recorded (§4.2.3)
+                self._classify_next = abs(w) <= self.settings.tactile.turn_threshold_rad_s
+            self._steer = (v, w)
+            self.gait.command(v, w)
+            return
+        self.vision.search_mode = search_mode_for(s.wizard.terrain, s.class_map)
+        if self.gait.phase is None:
+            omegas, self._visual_omegas = self._visual_omegas, []
+            w = float(np.mean(omegas)) if omegas else self._visual[1]
+            cmd = self.scheduler.next(w)
+            self._classify_next = cmd.classify
+            self._steer = (self.settings.gait.default_speed_m_s, cmd.turn_rad_s)
+            self.gait.command(*self._steer)
 
     def _need_sim(self, what: str) -> None:
         if not self.is_sim:
@@ -503,6 +614,8 @@ class Runtime:
         elif self.mode == "idle":
             self._steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)
+        elif self.mode == "learning":
+            self._learning_command(t)
         elif self.mode == "autonomous" and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             v, turn = self._command_for_next_cycle()
@@ -582,6 +695,14 @@ class Runtime:
             heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
         )
         self.rows.append(row)
+        if self.mode == "learning" and self.learning is not None and self._classify_next and not first:
+            meta = {"drive": self.learning.plan.drive, "true_class": row.true_class, "true_sub_terrain": row.true_sub_terrain}
+            try:
+                if self.learning.record(cycle, meta=meta):
+                    self._log(f"learning: {self.learning.wizard.message}")
+            except OSError as e:  # a full disk: the round stops, what was written stays
+                self._log(f"learning: cannot write the cycle: {e}")
+                self.learning.cancel()
         if pose is not None:
             self._track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
 
@@ -722,6 +843,7 @@ class Runtime:
             bus_health=self.backend.health(),
             e_threshold=self.gait.e_threshold,
             events=tuple(self._events),
+            learning=None if self.learning is None else self.learning.view(),
         )
 
 

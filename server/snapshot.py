@@ -85,6 +85,7 @@ class Snapshot:
     bus_health: str  # "ok", "stand", "torque_off"
     e_threshold: float | None
     events: tuple[str, ...] = field(default=())  # recent log lines
+    learning: dict | None = None  # the learning wizard's state (server.learning.LearningSession.view)
 
     def status(self) -> dict:
         """JSON-ready summary (no images) for REST and scripts."""
@@ -114,5 +115,6 @@ class Snapshot:
             "e_threshold": self.e_threshold,
             "frame_index": None if self.frame is None else self.frame.index,
             "events": list(self.events[-10:]),
+            "learning": self.learning,
         }
         return d

@@ -72,6 +72,8 @@ class Vision:
         self.quality_model = load_quality_model(quality.model_file)
         self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
         self._detector: IntrinsicDetector | None = None
+        #: path-search mode for this run when set (the learning wizard walks borders), else the setting
+        self.search_mode: str | None = None
 
     def calibrate(self, images: Sequence[np.ndarray]) -> float:
         """θ by minimum entropy over ``images`` (Alg. 4.2); kept for the following frames."""
@@ -107,7 +109,7 @@ class Vision:
 
     def path(self, mask: np.ndarray) -> RoadPath:
         s = self.s
-        return find_path(mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, s.search_mode)
+        return find_path(mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode)
 
     def process(self, rgb: object, method: str | None = None) -> VisionResult:
         """Frame -> mask -> path -> (ω, v), and q. A frame that is not an image gives q = 0, ω = v = 0."""

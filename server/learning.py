@@ -1,0 +1,169 @@
+"""The learning wizard in the service (§4.4.4): its recorder, its trainer and, in the simulator, the
+hand that puts the robot on the next terrain.
+
+:class:`LearningSession` wraps the pure :class:`control.learning.LearningWizard` with the files:
+every round of collection is its own crash-safe dataset file (``server.terrain_dataset``), named
+``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory; ``repeat()`` renames the
+round's file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
+Training reads every ``*.jsonl`` of the directory (so a session can be continued by hand with
+``hexroad terrain train DIR``) and writes ``terrain_model.skops`` with its 2-fold report beside it.
+
+Every method is thread-safe: REST and dashboard requests come from their threads, cycles from
+the gait loop, training runs in a thread of its own.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from control.gait.records import GaitCycle
+from control.learning import LearningError, LearningPlan, LearningState, LearningWizard
+from perception.terrain.classes import ClassMap
+from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
+from server.config import Settings
+from server.terrain_dataset import DatasetWriter, _fsync_dir
+from server.terrain_training import save_result, train_dataset
+
+MODEL_NAME = "terrain_model.skops"
+#: The user's steps (REST ``POST /api/learning/{action}``, the dashboard's buttons).
+LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "next", "train", "cancel")
+DISCARDED_SUFFIX = ".discarded"
+
+
+class LearningSession:
+    """One run of the wizard: plan, directory, the round being written, the training result."""
+
+    def __init__(self, plan: LearningPlan, out_dir: str | Path, *, world: str, class_map: ClassMap | None = None) -> None:
+        self.class_map = class_map or ClassMap()
+        for t in plan.terrains:
+            self.class_map.generic(t)  # every label must map to a generic class (Table 5.1)
+        if plan.cycles < MIN_CYCLES_PER_CLASS:
+            raise LearningError(f"cycles: at least {MIN_CYCLES_PER_CLASS} per terrain are needed to train, got {plan.cycles}")
+        self.out_dir = Path(out_dir)
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise LearningError(f"out: cannot create {self.out_dir}: {e.strerror}") from None
+        if not os.access(self.out_dir, os.W_OK):
+            raise LearningError(f"out: {self.out_dir} is not writable")
+        self.plan = plan
+        self.world = world
+        self.wizard = LearningWizard(plan)
+        self.model_path = self.out_dir / MODEL_NAME
+        self.stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        self.files: list[str] = []
+        self.result: dict[str, Any] = {}
+        self._writer: DatasetWriter | None = None
+        self._round_path: Path | None = None
+        self._lock = threading.RLock()
+
+    # -- the user's steps (any thread) -------------------------------------------------------------
+    def placed(self) -> None:
+        with self._lock:
+            r = self.wizard.placed()
+            session = f"learn-{self.stamp}-r{r:02d}-{self.wizard.terrain}"
+            self._writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+            self._round_path = self._writer.path
+            self.files.append(str(self._writer.path))
+
+    def repeat(self) -> None:
+        with self._lock:
+            self.wizard.repeat()
+            if self._round_path is not None and self._round_path.exists():
+                aside = self._round_path.with_name(self._round_path.name + DISCARDED_SUFFIX)
+                os.replace(self._round_path, aside)
+                _fsync_dir(self.out_dir)
+                self.files[self.files.index(str(self._round_path))] = str(aside)
+            self._round_path = None
+
+    def next(self) -> None:
+        with self._lock:
+            self.wizard.next()
+            self._round_path = None
+
+    def cancel(self) -> None:
+        with self._lock:
+            self.wizard.cancel()
+            self._close_writer()
+
+    def start_training(self) -> None:
+        with self._lock:
+            self.wizard.train()
+
+    # -- the gait loop -----------------------------------------------------------------------------
+    @property
+    def walking(self) -> bool:
+        with self._lock:
+            return self.wizard.walking
+
+    def record(self, cycle: GaitCycle, meta: dict | None = None) -> bool:
+        """Write one straight cycle of the terrain being collected; False when not collecting."""
+        with self._lock:
+            if not self.wizard.walking or self._writer is None:
+                return False
+            self._writer.write(cycle, self.wizard.terrain, meta=meta)
+            self.wizard.recorded()
+            if not self.wizard.walking:
+                self._close_writer()
+            return True
+
+    # -- training (its own thread) -----------------------------------------------------------------
+    def train_blocking(self, settings: Settings) -> TerrainModel | None:
+        """Fit and save the model from every kept round; the wizard ends done or failed (data kept)."""
+        try:
+            res = train_dataset(
+                self.out_dir, settings, class_map=self.class_map, cv=2,
+                metadata={"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}},
+            )
+            save_result(res, self.model_path)
+        except (ValueError, OSError) as e:
+            with self._lock:
+                self.wizard.trained(False, f"training failed: {e}")
+                self.result = {"error": str(e)}
+            return None
+        acc = res.report.accuracy if res.report else float("nan")
+        with self._lock:
+            self.result = {"model": str(self.model_path), "n_cycles": res.n_cycles, "cv_accuracy": acc, **res.files}
+            self.wizard.trained(True, f"model {self.model_path.name}: 2-fold CV {acc:.1%} on {res.n_cycles} cycles; loaded")
+        return res.model
+
+    def view(self) -> dict:
+        with self._lock:
+            return {**self.wizard.to_dict(), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+
+    def _close_writer(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+def station_for(world: Any, label: str) -> str:
+    """The terrain_collect station on which a simulated world offers ``label`` (ValueError if none)."""
+    road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
+    table = {road: "road", left: "left", f"{left}-{road}": "left_off", f"{road}-{right}": "right_off"}
+    table.setdefault(right, "right")
+    if label not in table:
+        offered = ", ".join(sorted(table))
+        raise LearningError(f"place: {label!r} is not walked in world {world.name} (it offers {offered})")
+    return table[label]
+
+
+def pose_for(world: Any, label: str, cycles: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A pose (x, y, heading_deg) in a simulated world from which ``cycles`` straight cycles walk on ``label``."""
+    from server.terrain_collect import draw_station, station_pose
+
+    st = draw_station(world, station_for(world, label), rng, walk_m=0.12 * cycles + 0.3)
+    return station_pose(world, st)
+
+
+def default_out_dir(root: str | Path, world: str) -> Path:
+    return Path(root) / f"{world}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
+
+
+__all__ = ["LEARNING_ACTIONS", "LearningSession", "LearningState", "pose_for", "station_for", "default_out_dir"]
