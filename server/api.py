@@ -29,6 +29,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
 from server.config import Settings
+from server.learning import LEARNING_ACTIONS
 from server.snapshot import CONTROLLERS, MODES
 
 STATIC_DIR = Path(__file__).resolve().parents[1] / "web" / "static"
@@ -69,6 +70,18 @@ class PlaceBody(_Body):
     x: float = Field(description="[m] world frame")
     y: float = Field(description="[m] world frame")
     heading_deg: float = Field(0.0, ge=-360, le=360, description="[deg] CCW from +x")
+
+
+class LearningStartBody(_Body):
+    terrains: list[str] = Field(
+        min_length=2, description="Sub-terrain labels in the order they are walked, Table 5.1 naming: 'grass', 'grass-asphalt' (left legs - right legs)"
+    )
+    cycles: int | None = Field(None, ge=1, description="Straight gait cycles per terrain; null = learning.cycles_per_terrain")
+    drive: Literal["semi-autonomous", "manual"] | None = Field(None, description="Who walks the robot; null = learning.drive")
+    out: str | None = Field(None, description="Session directory on the server; null = learning.out_root/<world>-<UTC time>")
+
+
+LearningAction = Literal[LEARNING_ACTIONS]  # type: ignore[valid-type]
 
 
 class TerrainModelPath(_Body):
@@ -268,6 +281,27 @@ def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir:
             return JSONResponse(status_code=422, content={"detail": detail, "errors": errors})
         await asyncio.to_thread(runtime.load_terrain_model, Path(body.path))
         return _ok("terrain-model", path=body.path)
+
+    # -- learning (§4.4.4) ------------------------------------------------------------------
+    @app.get("/api/learning", tags=["learning"])
+    async def learning_state() -> dict:
+        """The learning wizard: state (place, collect, ask, ready, training, done, failed,
+        cancelled), terrain, progress, message, files; ``{"state": null}`` before the first session."""
+        session = getattr(runtime, "learning", None)
+        return session.view() if session is not None else {"state": None}
+
+    @app.post("/api/learning/start", tags=["learning"])
+    async def learning_start(body: LearningStartBody) -> dict:
+        """Start a session: the robot stands until it is placed on the first terrain."""
+        view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, body.out)
+        return {"ok": True, "learning": view}
+
+    @app.post("/api/learning/{action}", tags=["learning"])
+    async def learning_action(action: LearningAction) -> dict:
+        """The user's step: ``placed`` (the robot stands on the terrain: walk and record), ``place``
+        (sim: put it there), ``repeat`` (discard the round), ``next``, ``train``, ``cancel``."""
+        view = await asyncio.to_thread(runtime.learning_action, action)
+        return {"ok": True, "learning": view}
 
     # -- simulation -------------------------------------------------------------------------
     @app.post("/api/sim/fault", tags=["simulation"])
