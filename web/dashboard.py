@@ -131,6 +131,30 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
     return img
 
 
+def default_terrains(world: Any) -> list[str]:
+    """What a world offers to learn: road, verges and both borders (Table 5.1 naming)."""
+    if world is None:
+        return ["asphalt", "grass", "grass-asphalt", "asphalt-grass"]
+    road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
+    return list(dict.fromkeys([road, left, right, f"{left}-{road}", f"{road}-{right}"]))
+
+
+def learning_markdown(view: dict | None) -> str:
+    """The wizard's state for a person: what to do now, and what has been collected."""
+    if not view:
+        return "No session. Start one: the robot then waits to be placed on the first terrain."
+    got = ", ".join(f"{k} {v}" for k, v in view["collected"].items())
+    lines = [
+        f"**{view['state']}** — {view['message']}",
+        f"- terrain {view['terrain_index'] + 1 if view['terrain_index'] < len(view['terrains']) else len(view['terrains'])} of {len(view['terrains'])}, {view['cycles']} cycles each, {view['drive']}",
+        f"- kept cycles: {got}" + (f" ({view['discarded']} discarded)" if view["discarded"] else ""),
+        f"- into `{view['out']}`",
+    ]
+    if view.get("result", {}).get("model"):
+        lines.append(f"- model `{view['result']['model']}` (2-fold CV {view['result']['cv_accuracy']:.1%})")
+    return "\n".join(lines)
+
+
 def status_markdown(snap: Snapshot) -> str:
     s = snap.status()
     pose = s["pose"]
@@ -259,7 +283,7 @@ class Dashboard:
         with gui.add_folder("Controls"):
             b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
-            self._mode = gui.add_dropdown("Mode", [m for m in MODES if m != "learning"], initial_value=rt.snapshot().mode if rt.snapshot().mode != "learning" else "idle")
+            self._mode = gui.add_dropdown("Mode", list(MODES), initial_value=rt.snapshot().mode)
             self._controller = gui.add_dropdown("Controller", list(CONTROLLERS), initial_value=rt.snapshot().controller)
             drive = gui.add_button_group("Teleop", ["◀", "▲", "■", "▼", "▶"], hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard")
         self._message = gui.add_markdown("")
@@ -313,6 +337,7 @@ class Dashboard:
             def _(ev: Any) -> None:
                 self._command(rt.push, PUSH_DEG if ev.target.value.startswith("⟲") else -PUSH_DEG)
 
+        self._build_learning(gui, rt)
         with gui.add_folder("Camera"):
             cam = self.rt.settings.camera
             self._image = gui.add_image(np.zeros((cam.height, cam.width, 3), np.uint8), label="camera: road mask (blue), path (red), steering (yellow)", format="jpeg", jpeg_quality=self.rt.settings.service.jpeg_quality)
@@ -337,6 +362,27 @@ class Dashboard:
             )
 
     # -- commands -----------------------------------------------------------------------------
+    def _build_learning(self, gui: Any, rt: Any) -> None:
+        """The learning wizard (§4.4.4, Fig. 4.6): plan, start, and the user's steps."""
+        ls = rt.settings.learning
+        with gui.add_folder("Learning", expand_by_default=False):
+            terrains = gui.add_text("Terrains", ", ".join(default_terrains(rt.world)), hint="sub-terrains in walking order; 'left-right' for a border (Table 5.1)")
+            cycles = gui.add_number("Cycles per terrain", ls.cycles_per_terrain, min=5, max=1000, step=1)
+            drive = gui.add_dropdown("Drive", ["semi-autonomous", "manual"], initial_value=ls.drive)
+            b_learn = gui.add_button("Start learning")
+            steps = (["place"] if getattr(rt, "is_sim", False) else []) + ["placed", "repeat", "next", "train", "cancel"]
+            step = gui.add_button_group("Step", steps, hint="place: the sim puts the robot on the terrain; placed: it stands there, walk and record")
+            self._learning_md = gui.add_markdown(learning_markdown(None))
+
+        @b_learn.on_click
+        def _(ev: Any) -> None:
+            names = [t.strip() for t in terrains.value.split(",") if t.strip()]
+            self._command(rt.start_learning, names, int(cycles.value), drive.value)
+
+        @step.on_click
+        def _(ev: Any) -> None:
+            self._command(rt.learning_action, ev.target.value)
+
     def _command(self, fn: Any, *args: Any) -> None:
         try:
             fn(*args)
@@ -382,6 +428,9 @@ class Dashboard:
                 self._robot.wxyz = _yaw_wxyz(yaw)
             self._legs.points = self._leg_segments(snap.joint_angles)
         self._update_track(snap)
+        lt = learning_markdown(snap.learning)
+        if lt != self._learning_md.content:
+            self._learning_md.content = lt
         text = status_markdown(snap)
         if text != self._status.content:
             self._status.content = text

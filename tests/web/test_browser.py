@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.request
 from pathlib import Path
@@ -56,7 +57,8 @@ def service():
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian chromium not installed (apt-get install chromium)")
     pytest.importorskip("playwright")
-    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    learn_root = tempfile.mkdtemp(prefix="hexroad-learning-")  # the wizard's sessions, not in the checkout
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1", HEXROAD_LEARNING__OUT_ROOT=learn_root)
     cmd = [sys.executable, "-m", "server.cli", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     links: dict[str, str] = {}
@@ -83,6 +85,7 @@ def service():
             proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
             proc.kill()
+        shutil.rmtree(learn_root, ignore_errors=True)
         assert proc.returncode == 0, f"hexroad serve exited with {proc.returncode} on SIGTERM"
 
 
@@ -167,6 +170,43 @@ def test_teleop_page_drives_with_the_keyboard_and_release_stops(service, browser
         _wait(lambda: _get(f"{rest}/api/status")["steering"]["omega"] > 0, 10, "a turn command")
         page.evaluate("window.dispatchEvent(new Event('blur'))")
         _wait(lambda: not _get(f"{rest}/api/status")["running"], 10, "stop on blur")
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")
+
+
+def _input(page, label: str):
+    # viser's <label for> does not point at its input: find the input in the label's row
+    return page.locator(f'xpath=//label[text()="{label}"]/ancestor::div[contains(@class,"mantine-Flex-root")][1]//input')
+
+
+def test_learning_wizard_from_the_dashboard(service, browser):
+    """§4.4.4 as a person does it: plan two terrains, start, let the sim place the robot, confirm;
+    the robot walks and records, and the panel says so."""
+    rest = service["rest"]
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    try:
+        page.goto(service["dashboard"], wait_until="domcontentloaded", timeout=60_000)
+        page.get_by_text("Learning", exact=True).click(timeout=60_000)
+        terrains = _input(page, "Terrains")
+        terrains.fill("asphalt, grass")
+        terrains.press("Enter")
+        _input(page, "Cycles per terrain").fill("5")
+        _input(page, "Cycles per terrain").press("Enter")
+        time.sleep(0.5)
+        page.get_by_role("button", name="Start learning").click()
+        v = _wait(lambda: (s := _get(f"{rest}/api/learning"))["state"] == "place" and s, 20, "a wizard session")
+        assert v["terrains"] == ["asphalt", "grass"] and v["cycles"] == 5
+        page.get_by_role("button", name="place", exact=True).click()
+        page.get_by_role("button", name="placed", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/learning")["state"] == "collect", 20, "collecting")
+        _wait(lambda: _get(f"{rest}/api/status")["mode"] == "learning", 20, "mode learning")
+        page.get_by_text("walking on asphalt").wait_for(timeout=20_000)  # the panel follows
+        _wait(lambda: _get(f"{rest}/api/learning")["collected"]["asphalt"] >= 1, 120, "a recorded cycle")
+        page.get_by_role("button", name="cancel", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/learning")["state"] == "cancelled", 20, "cancelled")
+        assert Path(v["out"]).is_dir() and list(Path(v["out"]).glob("*.jsonl"))
+        assert not (ROOT / "learning").exists()
     finally:
         page.close()
         _post(f"{rest}/api/stop")

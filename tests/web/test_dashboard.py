@@ -145,3 +145,17 @@ def test_telemetry_records_a_verifiable_rrd(tmp_path: Path):
     stats = subprocess.run([str(cli), "rrd", "stats", str(rec)], capture_output=True, text=True, timeout=60).stdout
     for entity in ("/camera", "/series/image_quality", "/series/terrain", "/series/active_controller"):
         assert entity in stats or entity.lstrip("/") in stats, stats[:2000]
+
+
+def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
+    from control.learning import plan_from
+    from server.learning import LearningSession
+    from server.robot.sim.world import load_world
+    from web.dashboard import default_terrains, learning_markdown
+
+    assert default_terrains(load_world("park-straight")) == ["asphalt", "grass", "dirt", "grass-asphalt", "asphalt-dirt"]
+    s = LearningSession(plan_from(["asphalt", "grass"], 5, "manual"), tmp_path, world="park-straight")
+    text = learning_markdown(s.view())
+    assert text.startswith("**place** — place the robot on asphalt (1 of 2), then confirm")
+    assert "kept cycles: asphalt 0, grass 0" in text and "5 cycles each, manual" in text
+    assert learning_markdown(None).startswith("No session")
