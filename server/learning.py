@@ -60,6 +60,7 @@ class LearningSession:
         self.files: list[str] = []
         self.result: dict[str, Any] = {}
         self._writer: DatasetWriter | None = None
+        self.truth = [0, 0]  # this round: cycles on the named terrain by ground truth, cycles with truth
         self._round_path: Path | None = None
         self._lock = threading.RLock()
 
@@ -69,6 +70,7 @@ class LearningSession:
             r = self.wizard.placed()
             session = f"learn-{self.stamp}-r{r:02d}-{self.wizard.terrain}"
             self._writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+            self.truth = [0, 0]
             self._round_path = self._writer.path
             self.files.append(str(self._writer.path))
 
@@ -108,7 +110,13 @@ class LearningSession:
             if not self.wizard.walking or self._writer is None:
                 return False
             self._writer.write(cycle, self.wizard.terrain, meta=meta)
+            truth = (meta or {}).get("true_sub_terrain")
+            if truth is not None:  # the simulator knows: how many cycles were on the terrain named
+                self.truth[0] += truth == self.wizard.terrain
+                self.truth[1] += 1
             self.wizard.recorded()
+            if not self.wizard.walking and self.truth[1]:
+                self.wizard.message += f" (sim ground truth: {self.truth[0]} of {self.truth[1]} cycles on {self.wizard.terrain})"
             if not self.wizard.walking:
                 self._close_writer()
             return True
@@ -135,7 +143,7 @@ class LearningSession:
 
     def view(self) -> dict:
         with self._lock:
-            return {**self.wizard.to_dict(), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+            return {**self.wizard.to_dict(), "round_truth": list(self.truth), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
 
     def _close_writer(self) -> None:
         if self._writer is not None:

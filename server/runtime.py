@@ -459,7 +459,7 @@ class Runtime:
         collects, walk by teleop (manual) or by the visual following in the terrain's search mode."""
         s = self.learning
         if s is None or not s.walking:
-            self.vision.search_mode = None
+            self.vision.walk_on(None)
             self._steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)  # ends the cycle in progress, then stands
             return
@@ -472,7 +472,7 @@ class Runtime:
             self._steer = (v, w)
             self.gait.command(v, w)
             return
-        self.vision.search_mode = search_mode_for(s.wizard.terrain, s.class_map)
+        self.vision.walk_on(search_mode_for(s.wizard.terrain, s.class_map))
         if self.gait.phase is None:
             omegas, self._visual_omegas = self._visual_omegas, []
             w = float(np.mean(omegas)) if omegas else self._visual[1]
@@ -616,6 +616,8 @@ class Runtime:
             self.gait.command(0.0, 0.0)
         elif self.mode == "learning":
             self._learning_command(t)
+        if self.mode != "learning" and (self.vision.search_mode is not None or self.vision.roi_centre != 0.5):
+            self.vision.walk_on(None)  # the wizard's view of the terrain ends with its mode
         elif self.mode == "autonomous" and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             v, turn = self._command_for_next_cycle()

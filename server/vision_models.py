@@ -24,6 +24,11 @@ from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
 from perception.vision.quality import QualityModel
 
 QUALITY_MODEL = Path(__file__).parent / "models" / "image_quality.json"
+#: Astride a border the road's reference region is a narrow strip at the road's side of the image
+#: (its middle at this fraction of the width from that side; Vision.walk_on).
+BORDER_ROI_CENTRE = 0.1
+BORDER_ROI_WIDTH = 1 / 6
+BORDER_ROI_OUTSIDE = 0.25
 
 
 class ModelFileError(ValueError):
@@ -72,8 +77,9 @@ class Vision:
         self.quality_model = load_quality_model(quality.model_file)
         self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
         self._detector: IntrinsicDetector | None = None
-        #: path-search mode for this run when set (the learning wizard walks borders), else the setting
+        #: path-search mode and reference-region centre while the learning wizard walks a terrain
         self.search_mode: str | None = None
+        self.roi_centre = 0.5
 
     def calibrate(self, images: Sequence[np.ndarray]) -> float:
         """θ by minimum entropy over ``images`` (Alg. 4.2); kept for the following frames."""
@@ -91,11 +97,32 @@ class Vision:
         kw.update(over)
         return IntrinsicParams(**kw)
 
+    def walk_on(self, mode: str | None) -> None:
+        """Follow the terrain the learning wizard walks (§4.4.4 with the modes of §4.3.3); None: the road.
+
+        The adaptive threshold takes the road's invariant from the region in front of the robot,
+        which astride a border is half verge. There the reference is a strip at the road's side of
+        the image (``BORDER_ROI_*``: 1/6 of the width, its middle 0.1 of the width from that side)
+        and the band is narrower (p_out = 0.25, k = 2): with the road's default band the brown
+        dirt of park-straight fell inside the asphalt's band and the whole ground was "road".
+        Measured with that: 70 of 72 recorded cycles on the sub-terrain being learnt (docs/touch.md).
+        On a verge (Off) the region in front *is* the verge, so the mask is the verge and the plain
+        road search follows it; the seed's inverted ``off_road`` search is for a mask of the road
+        (fixed τ, colour), where it is kept.
+        """
+        adaptive = self.s.method == "intrinsic" and self.s.threshold == "roi"
+        centre = {"left_border": 1 - BORDER_ROI_CENTRE, "right_border": BORDER_ROI_CENTRE}.get(mode or "", 0.5)
+        self.search_mode = "road" if (mode == "off_road" and adaptive) else mode
+        if centre != self.roi_centre:
+            self.roi_centre = centre
+            self._detector = None
+
     def detector(self) -> IntrinsicDetector:
         if self.theta_deg is None:
             raise ValueError("vision: θ is not set; give --theta DEG or calibrate (--theta auto)")
         if self._detector is None:
-            self._detector = IntrinsicDetector(self.intrinsic_params())
+            over = {} if self.roi_centre == 0.5 else {"roi_centre": self.roi_centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+            self._detector = IntrinsicDetector(self.intrinsic_params(**over))
         return self._detector
 
     def mask(self, rgb: np.ndarray, method: str | None = None) -> np.ndarray:

@@ -37,15 +37,19 @@ def check_rgb(rgb: np.ndarray, name: str = "image") -> np.ndarray:
     return np.ascontiguousarray(rgb)
 
 
-def bottom_centre(shape: tuple[int, ...], width_frac: float, height_frac: float) -> tuple[slice, slice]:
+def bottom_centre(
+    shape: tuple[int, ...], width_frac: float, height_frac: float, centre: float = 0.5
+) -> tuple[slice, slice]:
     """Row and column slices of the region at the bottom centre of an image of ``shape``.
 
     The region the robot stands in front of: ``width_frac`` of the width, centred, and the bottom
     ``height_frac`` of the height (§4.3.1: "the road is in the middle of the lower part of the
-    image"). Never empty for a non-empty image.
+    image"). ``centre`` moves it sideways (its middle at that fraction of the width, kept inside
+    the image): astride a border the road is beside the robot, not in front of it. Never empty
+    for a non-empty image.
     """
     h, w = int(shape[0]), int(shape[1])
     rw = max(1, int(round(w * width_frac)))
     rh = max(1, int(round(h * height_frac)))
-    x0 = (w - rw) // 2
+    x0 = int(np.clip(round(centre * w - rw / 2), 0, w - rw))
     return slice(h - rh, h), slice(x0, x0 + rw)

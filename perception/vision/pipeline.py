@@ -55,6 +55,7 @@ class IntrinsicParams:
     roi_outside: float = 0.05  # Chebyshev bound p_out of the road's invariant outside the band: k = 1/√p_out
     open_px: int = 5  # size of the opening's elliptic kernel [px]; 0 = no opening
     connected_to_roi: bool = True  # redraw only the contours reaching the bottom-centre region
+    roi_centre: float = 0.5  # the region's middle as a fraction of the width (0.5: centred)
 
 
 class IntrinsicDetector:
@@ -90,10 +91,10 @@ class IntrinsicDetector:
         if p.threshold == "fixed":
             binary = threshold_fixed(self.equalised(rgb), p.tau, p.invert)
         elif p.threshold == "roi":
-            binary = threshold_roi(self.invariant(rgb), p.roi_width, p.roi_height, p.roi_outside)
+            binary = threshold_roi(self.invariant(rgb), p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
         else:
             raise ValueError(f"threshold must be 'roi' or 'fixed', got {p.threshold!r}")
-        roi = bottom_centre(binary.shape, p.roi_width, p.roi_height) if p.connected_to_roi else None
+        roi = bottom_centre(binary.shape, p.roi_width, p.roi_height, p.roi_centre) if p.connected_to_roi else None
         return clean(binary, self._kernel, roi)
 
 
@@ -109,7 +110,7 @@ def threshold_fixed(eq: np.ndarray, tau: float, invert: bool = False) -> np.ndar
     return (eq <= tau).astype(np.uint8)
 
 
-def threshold_roi(inv: np.ndarray, width_frac: float, height_frac: float, outside: float) -> np.ndarray:
+def threshold_roi(inv: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5) -> np.ndarray:
     """Adaptive threshold: 1 where |I - μ_R| <= σ_R / √outside, μ_R, σ_R of the bottom-centre region.
 
     Chebyshev: P(|X - μ| >= k σ) <= 1/k², so with k = 1/√outside at least 1 - outside of the
@@ -118,7 +119,7 @@ def threshold_roi(inv: np.ndarray, width_frac: float, height_frac: float, outsid
     """
     if not 0 < outside <= 1:
         raise ValueError(f"roi_outside must be in (0, 1], got {outside}")
-    rows, cols = bottom_centre(inv.shape, width_frac, height_frac)
+    rows, cols = bottom_centre(inv.shape, width_frac, height_frac, centre)
     mean, std = cv2.meanStdDev(np.ascontiguousarray(inv[rows, cols]))
     mu, half = float(mean[0, 0]), float(std[0, 0]) / np.sqrt(outside)
     return cv2.inRange(inv, mu - half, mu + half) // 255

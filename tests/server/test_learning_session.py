@@ -109,3 +109,24 @@ def test_learning_requests_that_do_not_fit_are_refused(rt, tmp_path):
     rt.start_learning(["sand", "asphalt"], cycles=6, drive="manual", out=tmp_path / "d")
     with pytest.raises(ValueError, match="'sand' is not walked in world park-straight"):
         rt.learning_action("place")
+
+
+def test_semi_autonomous_learning_walks_the_borders_by_vision(tmp_path):
+    """§4.4.4 semi-autonomous: the visual following, in the border search modes of §4.3.3, keeps the
+    robot astride each border while it records (ground truth of the simulator judges)."""
+    r = Runtime.for_sim("park-straight", lockstep=True, seed=1, camera=True)
+    try:
+        r.start_learning(["asphalt-dirt", "grass-asphalt"], cycles=6, drive="semi-autonomous", out=tmp_path / "s")
+        run(r, 0.1)
+        for _ in range(2):
+            r.learning_action("place")
+            r.learning_action("placed")
+            until(r, "ask", sim_s=60.0)
+            assert "sim ground truth" in r.learning.wizard.message
+            on, n = r.learning.truth
+            assert n == 6 and on >= 5, r.learning.wizard.message
+            r.learning_action("next")
+        recs = read_dataset(tmp_path / "s").records
+        assert sorted(rec.label for rec in recs) == ["asphalt-dirt"] * 6 + ["grass-asphalt"] * 6
+    finally:
+        r.backend.close()

@@ -80,3 +80,29 @@ def test_vision_without_theta_says_so():
     s = Settings()
     with pytest.raises(ValueError, match="θ is not set"):
         Vision(s.vision, s.quality).mask(np.zeros((8, 8, 3), np.uint8), "intrinsic")
+
+
+def test_reference_region_moves_sideways_and_stays_inside():
+    from perception.vision.image import bottom_centre
+
+    # 320 x 240, 1/3 x 1/6: 107 columns, 40 rows
+    assert bottom_centre((240, 320), 1 / 3, 1 / 6) == (slice(200, 240), slice(106, 213))
+    # the wizard's border strip: 1/6 of the width (53 px) with its middle at 0.9 * 320 = 288
+    assert bottom_centre((240, 320), 1 / 6, 1 / 6, 0.9) == (slice(200, 240), slice(262, 315))
+    assert bottom_centre((240, 320), 1 / 3, 1 / 6, 1.0) == (slice(200, 240), slice(213, 320))  # clipped
+    assert bottom_centre((240, 320), 1 / 3, 1 / 6, 0.0) == (slice(200, 240), slice(0, 107))
+
+
+def test_adaptive_threshold_takes_the_road_from_the_moved_region():
+    from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
+
+    rng = np.random.default_rng(0)
+    img = np.empty((120, 160, 3), np.uint8)
+    img[:, :80] = (90, 90, 90)  # grey road on the left
+    img[:, 80:] = (150, 95, 50)  # brown verge on the right
+    img = np.clip(img + rng.normal(0, 3, img.shape), 0, 255).astype(np.uint8)
+    for centre, road in ((0.1, slice(0, 80)), (0.9, slice(80, 160))):
+        p = IntrinsicParams(theta_deg=158.0, roi_width=1 / 6, roi_outside=0.25, roi_centre=centre, open_px=0)
+        m = IntrinsicDetector(p)(img)
+        other = slice(80, 160) if road.start == 0 else slice(0, 80)
+        assert m[:, road][:, 5:-5].mean() > 0.95 and m[:, other][:, 5:-5].mean() < 0.05, (centre, m[:, road].mean(), m[:, other].mean())
