@@ -11,13 +11,16 @@ asks it what to do each gait cycle and tells it what the user and the recorder d
 
     place ──placed()──> collect ──(cycles recorded)──> ask ──next()──> place (next terrain)
       ^                                                 │  └─next() on the last──> ready ──train()──> training
-      └──────────────────────repeat()───────────────────┘                                 │
+      └───────────────repeat() | more()─────────────────┘                                 │
                                                                   done <──trained(ok)──────┤
                                                                   failed <──trained(error)─┘ (train() again)
     any state ──cancel()──> cancelled
 
 ``repeat()`` throws away the round just collected (the recorder keeps its file aside, nothing is
-deleted) and asks for the robot to be placed on the same terrain again. Drives (§4.4.4): ``manual``
+deleted) and asks for the robot to be placed on the same terrain again; ``more()`` keeps it and
+asks for another round of the same terrain from another place (beyond the seed's flow: one walk's
+cycles are alike, and a model of one walk per terrain scores far lower on new walks than its
+cross-validation says, docs/learning.md). Drives (§4.4.4): ``manual``
 (the user steers, teleop) or ``semi-autonomous`` (the visual road following of §4.3.3 leads, in
 the path-search mode that keeps the robot on the terrain being learnt: :func:`search_mode_for`).
 Only straight cycles are recorded (the SVM is trained on straight steps, §4.2.3); the runtime says
@@ -142,6 +145,14 @@ class LearningWizard:
         self.message = f"round discarded ({dropped} cycles kept aside); " + self._place_message()
         return dropped
 
+    def more(self) -> None:
+        """Keep the round and collect another one of the same terrain, from another place: cycles
+        of one walk are alike, rounds from several places teach the SVM the terrain's variety."""
+        self._need(LearningState.ASK, "more")
+        self.in_round = 0
+        self.state = LearningState.PLACE
+        self.message = f"round kept ({self.collected[self.terrain]} cycles of {self.terrain}); " + self._place_message()
+
     def next(self) -> None:
         """Keep the round and go on with the next terrain (or to training after the last)."""
         self._need(LearningState.ASK, "next")
@@ -186,7 +197,7 @@ class LearningWizard:
             self.state = LearningState.ASK
             last = self.terrain_index == len(self.plan.terrains) - 1
             self.message = (
-                f"{self.in_round} cycles of {self.terrain} collected: repeat, or "
+                f"{self.in_round} cycles of {self.terrain} collected: repeat, more, or "
                 + ("go on to training" if last else f"go on to {self.plan.terrains[self.terrain_index + 1]}")
             )
 

@@ -299,7 +299,8 @@ def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir:
     @app.post("/api/learning/{action}", tags=["learning"])
     async def learning_action(action: LearningAction) -> dict:
         """The user's step: ``placed`` (the robot stands on the terrain: walk and record), ``place``
-        (sim: put it there), ``repeat`` (discard the round), ``next``, ``train``, ``cancel``."""
+        (sim: put it there), ``repeat`` (discard the round), ``more`` (keep it, another round of the
+        same terrain), ``next``, ``train``, ``cancel``."""
         view = await asyncio.to_thread(runtime.learning_action, action)
         return {"ok": True, "learning": view}
 

@@ -32,7 +32,7 @@ from server.terrain_training import save_result, train_dataset
 
 MODEL_NAME = "terrain_model.skops"
 #: The user's steps (REST ``POST /api/learning/{action}``, the dashboard's buttons).
-LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "next", "train", "cancel")
+LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "more", "next", "train", "cancel")
 DISCARDED_SUFFIX = ".discarded"
 
 
@@ -82,6 +82,11 @@ class LearningSession:
                 os.replace(self._round_path, aside)
                 _fsync_dir(self.out_dir)
                 self.files[self.files.index(str(self._round_path))] = str(aside)
+            self._round_path = None
+
+    def more(self) -> None:
+        with self._lock:
+            self.wizard.more()
             self._round_path = None
 
     def next(self) -> None:

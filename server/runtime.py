@@ -402,7 +402,7 @@ class Runtime:
 
     def learning_action(self, action: str) -> dict:
         """The user's step in the wizard: placed, place (sim: put the robot on the terrain), repeat,
-        next, train, cancel. Refused (ValueError naming the state) when it does not fit."""
+        more (another round of the same terrain), next, train, cancel. Refused (ValueError naming the state) when it does not fit."""
         s = self.learning
         if s is None:
             raise ValueError("learning: no session; start one with POST /api/learning/start")
@@ -421,6 +421,8 @@ class Runtime:
             self._submit(fresh)
         elif action == "repeat":
             s.repeat()
+        elif action == "more":
+            s.more()
         elif action == "next":
             s.next()
         elif action == "train":

@@ -370,7 +370,7 @@ class Dashboard:
             cycles = gui.add_number("Cycles per terrain", ls.cycles_per_terrain, min=5, max=1000, step=1)
             drive = gui.add_dropdown("Drive", ["semi-autonomous", "manual"], initial_value=ls.drive)
             b_learn = gui.add_button("Start learning")
-            steps = (["place"] if getattr(rt, "is_sim", False) else []) + ["placed", "repeat", "next", "train", "cancel"]
+            steps = (["place"] if getattr(rt, "is_sim", False) else []) + ["placed", "repeat", "more", "next", "train", "cancel"]
             step = gui.add_button_group("Step", steps, hint="place: the sim puts the robot on the terrain; placed: it stands there, walk and record")
             self._learning_md = gui.add_markdown(learning_markdown(None))
 

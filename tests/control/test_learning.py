@@ -89,3 +89,19 @@ def test_search_mode_keeps_the_robot_on_the_terrain_being_learnt():
     assert search_mode_for("grass") == "off_road"
     assert search_mode_for("grass-asphalt") == "left_border"  # left legs on the grass: Off_left
     assert search_mode_for("asphalt-dirt") == "right_border"
+
+
+def test_more_keeps_the_round_and_collects_the_terrain_again():
+    w = LearningWizard(plan_from(["asphalt", "grass"], cycles=2))
+    w.placed()
+    _collect(w, 2)
+    w.more()
+    assert w.state is LearningState.PLACE and w.terrain == "asphalt" and w.collected["asphalt"] == 2
+    assert "round kept (2 cycles of asphalt)" in w.message
+    assert w.placed() == 2
+    _collect(w, 2)
+    assert w.collected["asphalt"] == 4 and w.state is LearningState.ASK
+    w.next()
+    assert w.terrain == "grass"
+    with pytest.raises(LearningError, match="more: only in state ask"):
+        w.more()
