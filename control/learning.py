@@ -29,6 +29,7 @@ which ones were.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Sequence
@@ -70,6 +71,8 @@ class LearningPlan:
             parts = t.split("-") if isinstance(t, str) else []
             if not isinstance(t, str) or not t.strip() or len(parts) > 2 or not all(p.strip() for p in parts):
                 raise LearningError(f"terrains: {t!r} is neither 'terrain' nor 'left-right' (Table 5.1 naming)")
+            if not re.fullmatch(r"[A-Za-z0-9_.+]+(-[A-Za-z0-9_.+]+)?", t):
+                raise LearningError(f"terrains: {t!r}: use letters, digits and _ . + in a terrain's name (it names the dataset files)")
         dup = sorted({t for t in terrains if terrains.count(t) > 1})
         if dup:
             raise LearningError(f"terrains: {', '.join(dup)} listed twice")

@@ -78,7 +78,9 @@ class LearningStartBody(_Body):
     )
     cycles: int | None = Field(None, ge=1, description="Straight gait cycles per terrain; null = learning.cycles_per_terrain")
     drive: Literal["semi-autonomous", "manual"] | None = Field(None, description="Who walks the robot; null = learning.drive")
-    out: str | None = Field(None, description="Session directory on the server; null = learning.out_root/<world>-<UTC time>")
+    out: str | None = Field(
+        None, min_length=1, description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>"
+    )
 
 
 LearningAction = Literal[LEARNING_ACTIONS]  # type: ignore[valid-type]
@@ -293,7 +295,13 @@ def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir:
     @app.post("/api/learning/start", tags=["learning"])
     async def learning_start(body: LearningStartBody) -> dict:
         """Start a session: the robot stands until it is placed on the first terrain."""
-        view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, body.out)
+        out = None
+        if body.out is not None:  # a client may name a session, not write anywhere on the server
+            rel = Path(body.out)
+            if rel.is_absolute() or ".." in rel.parts:
+                raise HTTPException(422, detail=f"out: {body.out!r} must be a relative name under learning.out_root, without '..'")
+            out = Path(runtime.settings.learning.out_root) / rel
+        view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, out)
         return {"ok": True, "learning": view}
 
     @app.post("/api/learning/{action}", tags=["learning"])

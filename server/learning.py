@@ -5,8 +5,8 @@ hand that puts the robot on the next terrain.
 every round of collection is its own crash-safe dataset file (``server.terrain_dataset``), named
 ``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory; ``repeat()`` renames the
 round's file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
-Training reads every ``*.jsonl`` of the directory (so a session can be continued by hand with
-``hexroad terrain train DIR``) and writes ``terrain_model.skops`` with its 2-fold report beside it.
+Training reads the session's kept rounds (the directory is also an ordinary dataset:
+``hexroad terrain train DIR`` retrains it by hand) and writes ``terrain_model.skops`` with its 2-fold report beside it.
 
 Every method is thread-safe: REST and dashboard requests come from their threads, cycles from
 the gait loop, training runs in a thread of its own.
@@ -62,26 +62,40 @@ class LearningSession:
         self._writer: DatasetWriter | None = None
         self.truth = [0, 0]  # this round: cycles on the named terrain by ground truth, cycles with truth
         self._round_path: Path | None = None
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()  # the wizard's state
+        self._io = threading.Lock()  # the round's file
 
     # -- the user's steps (any thread) -------------------------------------------------------------
     def placed(self) -> None:
         with self._lock:
-            r = self.wizard.placed()
-            session = f"learn-{self.stamp}-r{r:02d}-{self.wizard.terrain}"
-            self._writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+            if self.wizard.state is not LearningState.PLACE:
+                self.wizard.placed()  # raises, naming the state
+            # the round's file first: if it cannot be made the wizard stays in place, robot standing
+            session = f"learn-{self.stamp}-r{self.wizard.round + 1:02d}-{self.wizard.terrain}"
+            try:
+                writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+            except OSError as e:
+                raise LearningError(f"out: cannot create the round's file in {self.out_dir}: {e}") from None
+            self.wizard.placed()
+            self._writer = writer
             self.truth = [0, 0]
-            self._round_path = self._writer.path
-            self.files.append(str(self._writer.path))
+            self._round_path = writer.path
+            self.files.append(str(writer.path))
 
     def repeat(self) -> None:
         with self._lock:
-            self.wizard.repeat()
-            if self._round_path is not None and self._round_path.exists():
-                aside = self._round_path.with_name(self._round_path.name + DISCARDED_SUFFIX)
-                os.replace(self._round_path, aside)
+            if self.wizard.state is not LearningState.ASK:
+                self.wizard.repeat()  # raises, naming the state
+            path = self._round_path
+            if path is not None and path.exists():  # set aside first: a failed rename changes nothing
+                aside = path.with_name(path.name + DISCARDED_SUFFIX)
+                try:
+                    os.replace(path, aside)
+                except OSError as e:
+                    raise LearningError(f"repeat: cannot set {path} aside: {e}") from None
                 _fsync_dir(self.out_dir)
-                self.files[self.files.index(str(self._round_path))] = str(aside)
+                self.files[self.files.index(str(path))] = str(aside)
+            self.wizard.repeat()
             self._round_path = None
 
     def more(self) -> None:
@@ -114,7 +128,14 @@ class LearningSession:
         with self._lock:
             if not self.wizard.walking or self._writer is None:
                 return False
-            self._writer.write(cycle, self.wizard.terrain, meta=meta)
+            writer, label = self._writer, self.wizard.terrain
+        with self._io:  # the fsync'ed write holds only the file's lock: view() never waits on a disk
+            if writer.closed:  # closed by a cancel in between: nothing to write to
+                return False
+            writer.write(cycle, label, meta=meta)
+        with self._lock:
+            if writer is not self._writer or not self.wizard.walking:
+                return True  # cancelled meanwhile: the line is written, the wizard has moved on
             truth = (meta or {}).get("true_sub_terrain")
             if truth is not None:  # the simulator knows: how many cycles were on the terrain named
                 self.truth[0] += truth == self.wizard.terrain
@@ -130,15 +151,16 @@ class LearningSession:
     def train_blocking(self, settings: Settings) -> TerrainModel | None:
         """Fit and save the model from every kept round; the wizard ends done or failed (data kept)."""
         try:
+            kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
             res = train_dataset(
-                self.out_dir, settings, class_map=self.class_map, cv=2,
+                kept, settings, class_map=self.class_map, cv=2,
                 metadata={"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}},
             )
             save_result(res, self.model_path)
-        except (ValueError, OSError) as e:
+        except Exception as e:  # noqa: BLE001 — whatever fails, the wizard must not stay in training
             with self._lock:
                 self.wizard.trained(False, f"training failed: {e}")
-                self.result = {"error": str(e)}
+                self.result = {"error": f"{type(e).__name__}: {e}"}
             return None
         acc = res.report.accuracy if res.report else float("nan")
         with self._lock:
@@ -152,7 +174,8 @@ class LearningSession:
 
     def _close_writer(self) -> None:
         if self._writer is not None:
-            self._writer.close()
+            with self._io:
+                self._writer.close()
             self._writer = None
 
 

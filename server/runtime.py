@@ -203,6 +203,7 @@ class Runtime:
         self._first_cycle = 0  # index of the first cycle after a standstill (not classified)
         self.learning: LearningSession | None = None  # the learning wizard's session (§4.4.4)
         self._learning_rng = np.random.default_rng(0)
+        self._learning_from: float = -1  # cycles up to this index are not recorded (set by placed)
         self._meters = {
             "gait": _LoopMeter("gait", settings.gait.tick_hz),
             "vision": _LoopMeter("vision", settings.camera.fps),
@@ -412,11 +413,13 @@ class Runtime:
                 raise ValueError(f"place: only in state place (state is {s.wizard.state.value})")
             self.place(*pose_for(self.world, s.wizard.terrain, s.plan.cycles, self._learning_rng))
         elif action == "placed":
+            self._learning_from = math.inf  # no cycle counts until the gait loop has seen this
             s.placed()
 
             def fresh() -> None:  # data start with the next whole cycle on the new terrain
                 self.window.clear()
                 self._first_cycle = self.gait.cycle_index
+                self._learning_from = self.gait.cycle_index
 
             self._submit(fresh)
         elif action == "repeat":
@@ -603,6 +606,8 @@ class Runtime:
 
     async def _gait_tick(self, t: float) -> None:
         self._apply_commands()
+        if self.mode != "learning" and (self.vision.search_mode is not None or self.vision.roi_centre != 0.5):
+            self.vision.walk_on(None)  # the wizard's view of the terrain ends with its mode
         if self._fault_until is not None and t >= self._fault_until:
             self.backend.camera.set_fault(None)
             self._fault_until = None
@@ -618,8 +623,6 @@ class Runtime:
             self.gait.command(0.0, 0.0)
         elif self.mode == "learning":
             self._learning_command(t)
-        if self.mode != "learning" and (self.vision.search_mode is not None or self.vision.roi_centre != 0.5):
-            self.vision.walk_on(None)  # the wizard's view of the terrain ends with its mode
         elif self.mode == "autonomous" and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             v, turn = self._command_for_next_cycle()
@@ -699,14 +702,16 @@ class Runtime:
             heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
         )
         self.rows.append(row)
-        if self.mode == "learning" and self.learning is not None and self._classify_next and not first:
-            meta = {"drive": self.learning.plan.drive, "true_class": row.true_class, "true_sub_terrain": row.true_sub_terrain}
-            try:
-                if self.learning.record(cycle, meta=meta):
-                    self._log(f"learning: {self.learning.wizard.message}")
-            except OSError as e:  # a full disk: the round stops, what was written stays
-                self._log(f"learning: cannot write the cycle: {e}")
-                self.learning.cancel()
+        session = self.learning
+        if self.mode == "learning" and session is not None and self._classify_next and not first and cycle.index > self._learning_from:
+            meta = {"drive": session.plan.drive, "true_class": row.true_class, "true_sub_terrain": row.true_sub_terrain}
+            try:  # an fsync'ed line: off the event loop when live
+                if await self._call(session.record, cycle, meta):
+                    self._log(f"learning: {session.wizard.message}")
+            except (OSError, ValueError) as e:  # a full disk, a cycle that will not encode: stop, keep what was written
+                self._log(f"learning: cannot write the cycle ({e}); cancelled")
+                session.cancel()
+                self.mode = "idle"
         if pose is not None:
             self._track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
 

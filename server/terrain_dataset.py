@@ -86,6 +86,10 @@ class DatasetWriter:
         os.fsync(self._fd)
         self.count += 1
 
+    @property
+    def closed(self) -> bool:
+        return self._fd is None
+
     def close(self) -> None:
         if self._fd is not None:
             os.close(self._fd)

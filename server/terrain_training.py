@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import TerrainModel, TrainingError, cross_validate, train
@@ -26,6 +26,7 @@ class TrainResult:
     n_cycles: int
     skipped: list[str] = field(default_factory=list)
     files: dict[str, str] = field(default_factory=dict)  # what was written: model, report_text, png
+    x: Any = None  # the training features (n, 240)
 
 
 def train_dataset(
@@ -36,14 +37,21 @@ def train_dataset(
     cv: int = 2,
     seed: int = 0,
     metadata: dict[str, Any] | None = None,
+    on_skipped: Callable[[str], None] | None = None,
 ) -> TrainResult:
-    """Fit the model (and a ``cv``-fold report unless ``cv`` = 0); ValueError names the dataset and problem."""
+    """Fit the model (and a ``cv``-fold report unless ``cv`` = 0); ValueError names the dataset and problem.
+
+    ``on_skipped`` hears of each record the reader skipped (a truncated last line) before fitting,
+    so the warning is not lost when fitting then fails."""
     ts = settings.terrain
     class_map = class_map or ClassMap()
     if cv and cv < 2:
         raise ValueError("cv: must be 0 (none) or >= 2 folds")
     x, labels, ds = load_features(dataset, ts.resample_hz)
     skipped = [str(s) for s in ds.skipped]
+    for s in skipped:
+        if on_skipped is not None:
+            on_skipped(s)
     report = None
     try:
         if cv:
@@ -67,7 +75,7 @@ def train_dataset(
             few = [lab for lab in sorted(set(labels)) if labels.count(lab) < 5]
             hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
         raise ValueError(f"{dataset}: {e}{hint}") from None
-    return TrainResult(model, report, int(x.shape[0]), skipped)
+    return TrainResult(model, report, int(x.shape[0]), skipped, x=x)
 
 
 def save_result(result: TrainResult, out: str | Path, png: str | Path | None = None) -> TrainResult:

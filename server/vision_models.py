@@ -105,7 +105,7 @@ class Vision:
         the image (``BORDER_ROI_*``: 1/6 of the width, its middle 0.1 of the width from that side)
         and the band is narrower (p_out = 0.25, k = 2): with the road's default band the brown
         dirt of park-straight fell inside the asphalt's band and the whole ground was "road".
-        Measured with that: 70 of 72 recorded cycles on the sub-terrain being learnt (docs/touch.md).
+        Measured with that: 70 of 72 recorded cycles on the sub-terrain being learnt (docs/learning.md).
         On a verge (Off) the region in front *is* the verge, so the mask is the verge and the plain
         road search follows it; the seed's inverted ``off_road`` search is for a mask of the road
         (fixed τ, colour), where it is kept.
@@ -113,17 +113,17 @@ class Vision:
         adaptive = self.s.method == "intrinsic" and self.s.threshold == "roi"
         centre = {"left_border": 1 - BORDER_ROI_CENTRE, "right_border": BORDER_ROI_CENTRE}.get(mode or "", 0.5)
         self.search_mode = "road" if (mode == "off_road" and adaptive) else mode
-        if centre != self.roi_centre:
-            self.roi_centre = centre
-            self._detector = None
+        self.roi_centre = centre  # detector() rebuilds when its region is not this one
 
     def detector(self) -> IntrinsicDetector:
         if self.theta_deg is None:
             raise ValueError("vision: θ is not set; give --theta DEG or calibrate (--theta auto)")
-        if self._detector is None:
-            over = {} if self.roi_centre == 0.5 else {"roi_centre": self.roi_centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
-            self._detector = IntrinsicDetector(self.intrinsic_params(**over))
-        return self._detector
+        centre = self.roi_centre  # set by walk_on from the gait loop, read here in the vision thread
+        det = self._detector
+        if det is None or det.params.roi_centre != centre:
+            over = {} if centre == 0.5 else {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+            det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
+        return det
 
     def mask(self, rgb: np.ndarray, method: str | None = None) -> np.ndarray:
         method = method or self.s.method

@@ -51,5 +51,5 @@ def bottom_centre(
     h, w = int(shape[0]), int(shape[1])
     rw = max(1, int(round(w * width_frac)))
     rh = max(1, int(round(h * height_frac)))
-    x0 = int(np.clip(round(centre * w - rw / 2), 0, w - rw))
+    x0 = int(np.clip(np.floor(centre * w - rw / 2), 0, w - rw))  # centre 0.5: (w - rw) // 2
     return slice(h - rh, h), slice(x0, x0 + rw)

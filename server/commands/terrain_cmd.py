@@ -75,12 +75,15 @@ def _warn_skipped(ds) -> list[str]:
 def run_train(args: argparse.Namespace) -> int:
     settings = Settings.load(args.config)
     class_map = ClassMap(road=frozenset(r.strip() for r in args.road.split(","))) if args.road else ClassMap()
-    res = train_dataset(args.dataset, settings, class_map=class_map, cv=args.cv, seed=args.seed)
-    for s in res.skipped:
-        print(f"hexroad: warning: {s}", file=sys.stderr)
+    if args.cv and args.cv < 2:
+        raise ValueError("--cv must be 0 (none) or >= 2 folds")
+    res = train_dataset(
+        args.dataset, settings, class_map=class_map, cv=args.cv, seed=args.seed,
+        on_skipped=lambda s: print(f"hexroad: warning: {s}", file=sys.stderr),
+    )
     model, report = res.model, res.report
     if args.quantize_bits is not None:
-        x, _, _ = load_features(args.dataset, settings.terrain.resample_hz)
+        x = res.x
         before = model.predict_sub(x)
         quantize_support_vectors(model, args.quantize_bits)
         model.metadata["quantized_training_agreement"] = float(np.mean(model.predict_sub(x) == before))

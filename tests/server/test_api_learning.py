@@ -22,7 +22,8 @@ def client():
 
 def test_start_state_and_steps(client, tmp_path):
     assert client.get("/api/learning").json() == {"state": None}
-    r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass-asphalt"], "cycles": 8, "drive": "manual", "out": str(tmp_path / "s")})
+    client.rt.settings.learning.out_root = str(tmp_path)
+    r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass-asphalt"], "cycles": 8, "drive": "manual", "out": "s"})
     assert r.status_code == 200, r.text
     v = r.json()["learning"]
     assert v["state"] == "place" and v["terrain"] == "asphalt" and v["cycles"] == 8 and v["drive"] == "manual"
@@ -48,9 +49,13 @@ def test_start_state_and_steps(client, tmp_path):
         ({"terrains": ["asphalt", "grass"], "speed": 1}, "speed:"),
         ({"terrains": ["asphalt", "a-b-c"]}, "terrains: 'a-b-c'"),
         ({"terrains": ["asphalt", "grass"], "cycles": 3}, "cycles: at least 5"),
+        ({"terrains": ["asphalt", "wet asphalt"]}, "terrains: 'wet asphalt': use letters"),
+        ({"terrains": ["asphalt", "grass"], "out": "/etc/x"}, "out: '/etc/x' must be a relative name"),
+        ({"terrains": ["asphalt", "grass"], "out": "a/../../x"}, "out: 'a/../../x' must be a relative name"),
     ],
 )
-def test_bad_bodies_name_the_field(client, body, field):
+def test_bad_bodies_name_the_field(client, body, field, tmp_path):
+    client.rt.settings.learning.out_root = str(tmp_path)
     r = client.post("/api/learning/start", json=body)
     assert r.status_code == 422 and r.json()["detail"].startswith(field), r.json()
     assert client.get("/api/learning").json() == {"state": None}  # nothing started

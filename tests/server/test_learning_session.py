@@ -130,3 +130,18 @@ def test_semi_autonomous_learning_walks_the_borders_by_vision(tmp_path):
         assert sorted(rec.label for rec in recs) == ["asphalt-dirt"] * 6 + ["grass-asphalt"] * 6
     finally:
         r.backend.close()
+
+
+def test_a_round_that_cannot_get_its_file_leaves_the_robot_standing(rt, tmp_path):
+    out = tmp_path / "s"
+    rt.start_learning(["asphalt", "grass"], cycles=5, drive="manual", out=out)
+    # a file of that name is already there (a clock set back, a copied session): never appended to
+    blocker = out / f"learn-{rt.learning.stamp}-r01-asphalt.jsonl"
+    blocker.write_text("earlier data\n")
+    with pytest.raises(ValueError, match="out: cannot create the round's file .* dataset file exists"):
+        rt.learning_action("placed")
+    assert rt.learning.wizard.state.value == "place" and not rt.learning.walking
+    assert blocker.read_text() == "earlier data\n"
+    blocker.rename(out / "earlier.txt")
+    rt.learning_action("placed")
+    assert rt.learning.wizard.state.value == "collect" and rt.learning.wizard.round == 1

@@ -206,7 +206,6 @@ def test_learning_wizard_from_the_dashboard(service, browser):
         page.get_by_role("button", name="cancel", exact=True).click()
         _wait(lambda: _get(f"{rest}/api/learning")["state"] == "cancelled", 20, "cancelled")
         assert Path(v["out"]).is_dir() and list(Path(v["out"]).glob("*.jsonl"))
-        assert not (ROOT / "learning").exists()
     finally:
         page.close()
         _post(f"{rest}/api/stop")

@@ -87,10 +87,13 @@ def test_reference_region_moves_sideways_and_stays_inside():
 
     # 320 x 240, 1/3 x 1/6: 107 columns, 40 rows
     assert bottom_centre((240, 320), 1 / 3, 1 / 6) == (slice(200, 240), slice(106, 213))
-    # the wizard's border strip: 1/6 of the width (53 px) with its middle at 0.9 * 320 = 288
-    assert bottom_centre((240, 320), 1 / 6, 1 / 6, 0.9) == (slice(200, 240), slice(262, 315))
+    # the wizard's border strip: 1/6 of the width (53 px) with its middle at 0.9 * 320 = 288: floor(288 - 26.5)
+    assert bottom_centre((240, 320), 1 / 6, 1 / 6, 0.9) == (slice(200, 240), slice(261, 314))
     assert bottom_centre((240, 320), 1 / 3, 1 / 6, 1.0) == (slice(200, 240), slice(213, 320))  # clipped
     assert bottom_centre((240, 320), 1 / 3, 1 / 6, 0.0) == (slice(200, 240), slice(0, 107))
+    # centred, odd leftovers: (w - rw) // 2 as before the centre parameter
+    assert bottom_centre((480, 640), 1 / 3, 1 / 6)[1] == slice(213, 426)
+    assert bottom_centre((60, 100), 1 / 3, 1 / 6)[1] == slice(33, 66)
 
 
 def test_adaptive_threshold_takes_the_road_from_the_moved_region():
