@@ -28,6 +28,37 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     w.add_argument("--video", type=Path, help="file to save the camera frames (.mp4 or .avi)")
     w.set_defaults(func=walk)
     register_follow(sim)
+    register_learn(sim)
+
+
+def register_learn(sim: argparse._SubParsersAction) -> None:
+    le = sim.add_parser("learn", help="the learning wizard (§4.4.4) headless in lockstep: walk each terrain, train")
+    le.add_argument("--world", default="park-straight", help="shipped world name or world TOML file")
+    le.add_argument("--terrains", required=True, help="comma-separated sub-terrains in walking order, e.g. asphalt,grass,grass-asphalt")
+    le.add_argument("--cycles", type=int, default=None, help="straight cycles per round (default: learning.cycles_per_terrain)")
+    le.add_argument("--rounds", type=int, default=1, help="rounds per terrain, each from another place")
+    le.add_argument("--drive", choices=["semi-autonomous", "manual"], default=None, help="default: learning.drive")
+    le.add_argument("--seed", type=int, default=None, help="simulator seed")
+    le.add_argument("--out", type=Path, required=True, help="session directory (round files, model, CV report)")
+    le.add_argument("--json", action="store_true", help="print one JSON object")
+    le.set_defaults(func=learn_cmd)
+
+
+def learn_cmd(args: argparse.Namespace) -> int:
+    from server.learning_sim import learn_in_sim
+
+    terrains = [t.strip() for t in args.terrains.split(",") if t.strip()]
+    view = learn_in_sim(
+        args.world, terrains, args.out, cycles=args.cycles, rounds=args.rounds, drive=args.drive,
+        seed=args.seed, settings=Settings.load(args.config),
+    )
+    if args.json:
+        print(json.dumps(view))
+    else:
+        for r in view["rounds"]:
+            print(f"{r['terrain']} round {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it (ground truth)")
+        print(view["message"])
+    return 0 if view["state"] == "done" else 1
 
 
 def print_result(result: dict, as_json: bool) -> None:

@@ -145,3 +145,19 @@ def test_a_round_that_cannot_get_its_file_leaves_the_robot_standing(rt, tmp_path
     blocker.rename(out / "earlier.txt")
     rt.learning_action("placed")
     assert rt.learning.wizard.state.value == "collect" and rt.learning.wizard.round == 1
+
+
+def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
+    from server.cli import main
+
+    out = tmp_path / "s"
+    rc = main(["sim", "learn", "--world", "park-straight", "--terrains", "asphalt,grass", "--cycles", "5",
+               "--rounds", "2", "--drive", "manual", "--seed", "2", "--out", str(out), "--json"])
+    view = json.loads(capsys.readouterr().out)
+    assert rc == 0 and view["state"] == "done", view["message"]
+    assert [(r["terrain"], r["round"], r["cycles"]) for r in view["rounds"]] == [("asphalt", 1, 5), ("asphalt", 2, 5), ("grass", 1, 5), ("grass", 2, 5)]
+    assert all(r["on_terrain_by_ground_truth"] == 5 for r in view["rounds"])
+    assert view["collected"] == {"asphalt": 10, "grass": 10} and (out / "terrain_model.skops").is_file()
+    assert len(list(out.glob("*.jsonl"))) == 4
+    assert main(["sim", "learn", "--terrains", "asphalt", "--out", str(tmp_path / "t")]) == 2  # one terrain: refused
+    assert "terrains: need at least 2" in capsys.readouterr().err
