@@ -64,6 +64,8 @@ class LearningSession:
         self._round_path: Path | None = None
         self._lock = threading.RLock()  # the wizard's state
         self._io = threading.Lock()  # the round's file
+        self._view_key: tuple = ()
+        self._view: dict = {}
 
     # -- the user's steps (any thread) -------------------------------------------------------------
     def placed(self) -> None:
@@ -169,8 +171,15 @@ class LearningSession:
         return res.model
 
     def view(self) -> dict:
+        """The session for telemetry (the runtime publishes it every gait tick: rebuilt on change only;
+        shared, do not modify)."""
+        w = self.wizard
         with self._lock:
-            return {**self.wizard.to_dict(), "round_truth": list(self.truth), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+            key = (w.state, w.round, w.in_round, w.message, tuple(self.truth), len(self.files), len(self.result))
+            if key != self._view_key:
+                self._view_key = key
+                self._view = {**w.to_dict(), "round_truth": list(self.truth), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+            return self._view
 
     def _close_writer(self) -> None:
         if self._writer is not None:

@@ -67,7 +67,7 @@ def learn_in_sim(
             run(0.5)
             time.sleep(0.1)
         run(0.1)
-        view = rt.learning.view()
+        view = dict(rt.learning.view())  # the session caches its view: a copy to add to
         view.update(
             world=rt.world.name, seed=seed, rounds=per_round, sim_s=round(rt.clock.now(), 1),
             wall_s=round(time.monotonic() - t0, 1),
