@@ -6,7 +6,8 @@ every round of collection is its own crash-safe dataset file (``server.terrain_d
 ``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory; ``repeat()`` renames the
 round's file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
 Training reads the session's kept rounds (the directory is also an ordinary dataset:
-``hexroad terrain train DIR`` retrains it by hand) and writes ``terrain_model.skops`` with its 2-fold report beside it.
+``hexroad terrain train DIR`` retrains it by hand) and writes ``terrain_model.skops``
+(``terrain_model-<time>.skops`` if the directory has one already) with its 2-fold report beside it.
 
 Every method is thread-safe: REST and dashboard requests come from their threads, cycles from
 the gait loop, training runs in a thread of its own.
@@ -55,8 +56,10 @@ class LearningSession:
         self.plan = plan
         self.world = world
         self.wizard = LearningWizard(plan)
-        self.model_path = self.out_dir / MODEL_NAME
         self.stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        self.model_path = self.out_dir / MODEL_NAME
+        if self.model_path.exists():  # a directory used before: its model is not overwritten
+            self.model_path = self.out_dir / f"{Path(MODEL_NAME).stem}-{self.stamp}.skops"
         self.files: list[str] = []
         self.result: dict[str, Any] = {}
         self._writer: DatasetWriter | None = None

@@ -161,3 +161,13 @@ def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
     assert len(list(out.glob("*.jsonl"))) == 4
     assert main(["sim", "learn", "--terrains", "asphalt", "--out", str(tmp_path / "t")]) == 2  # one terrain: refused
     assert "terrains: need at least 2" in capsys.readouterr().err
+
+
+def test_a_reused_directory_keeps_its_model(tmp_path):
+    from control.learning import plan_from
+    from server.learning import LearningSession
+
+    (tmp_path / "terrain_model.skops").write_bytes(b"an earlier model")
+    s = LearningSession(plan_from(["asphalt", "grass"], 5, "manual"), tmp_path, world="park-straight")
+    assert s.model_path.name.startswith("terrain_model-") and s.model_path.suffix == ".skops"
+    assert (tmp_path / "terrain_model.skops").read_bytes() == b"an earlier model"
