@@ -149,8 +149,8 @@ class LearningWizard:
         return dropped
 
     def more(self) -> None:
-        """Keep the round and collect another one of the same terrain, from another place: cycles
-        of one walk are alike, rounds from several places teach the SVM the terrain's variety."""
+        """Keep the round and collect another one of the same terrain, from another place (in a
+        park: another patch of the same grass)."""
         self._need(LearningState.ASK, "more")
         self.in_round = 0
         self.state = LearningState.PLACE

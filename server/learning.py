@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from control.gait.records import GaitCycle
-from control.learning import LearningError, LearningPlan, LearningState, LearningWizard
+from control.learning import LearningError, LearningPlan, LearningState, LearningWizard, search_mode_for
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
 from server.config import Settings
@@ -42,8 +42,9 @@ class LearningSession:
 
     def __init__(self, plan: LearningPlan, out_dir: str | Path, *, world: str, class_map: ClassMap | None = None) -> None:
         self.class_map = class_map or ClassMap()
-        for t in plan.terrains:
-            self.class_map.generic(t)  # every label must map to a generic class (Table 5.1)
+        #: the path-search mode (Alg. 4.4) that keeps the robot on each terrain (semi-autonomous
+        #: drive); every label must map to a generic class (Table 5.1)
+        self.search_modes = {t: search_mode_for(t, self.class_map) for t in plan.terrains}
         if plan.cycles < MIN_CYCLES_PER_CLASS:
             raise LearningError(f"cycles: at least {MIN_CYCLES_PER_CLASS} per terrain are needed to train, got {plan.cycles}")
         self.out_dir = Path(out_dir)
@@ -191,11 +192,19 @@ class LearningSession:
             self._writer = None
 
 
-def station_for(world: Any, label: str) -> str:
-    """The terrain_collect station on which a simulated world offers ``label`` (ValueError if none)."""
+def world_terrains(world: Any) -> dict[str, str]:
+    """What a simulated world offers to learn, in walking order: sub-terrain (Table 5.1 naming) ->
+    the ``terrain_collect`` station where it is walked (road, verges, both borders)."""
     road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
     table = {road: "road", left: "left", f"{left}-{road}": "left_off", f"{road}-{right}": "right_off"}
     table.setdefault(right, "right")
+    order = [road, left, right, f"{left}-{road}", f"{road}-{right}"]
+    return {t: table[t] for t in dict.fromkeys(order)}
+
+
+def station_for(world: Any, label: str) -> str:
+    """The terrain_collect station on which a simulated world offers ``label`` (ValueError if none)."""
+    table = world_terrains(world)
     if label not in table:
         offered = ", ".join(sorted(table))
         raise LearningError(f"place: {label!r} is not walked in world {world.name} (it offers {offered})")
@@ -214,4 +223,4 @@ def default_out_dir(root: str | Path, world: str) -> Path:
     return Path(root) / f"{world}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
 
 
-__all__ = ["LEARNING_ACTIONS", "LearningSession", "LearningState", "pose_for", "station_for", "default_out_dir"]
+__all__ = ["LEARNING_ACTIONS", "LearningSession", "world_terrains", "LearningState", "pose_for", "station_for", "default_out_dir"]

@@ -37,7 +37,7 @@ from control.fusion import ActiveController, FusionParams, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from control.gait.records import PHASES, GaitCycle
 from control.gait.tripod import Stage, TripodGait
-from control.learning import LearningState, plan_from, search_mode_for
+from control.learning import LearningState, plan_from
 from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.clock import Clock, LiveClock, LockstepClock
@@ -46,7 +46,7 @@ from server.learning import LEARNING_ACTIONS, LearningSession, default_out_dir, 
 from server.lockstep import gait_params, summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
-from server.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
+from server.snapshot import CONTROLLERS, MODES, TRACK_POINTS, LoopStats, Snapshot, TrackPoint, VisionView
 
 DEFAULT_TERRAIN_MODEL = Path(__file__).parent / "models" / "terrain_default.skops"
 #: Image-quality Gaussians of the simulated camera (§4.4.1); the real camera's are the default one's.
@@ -194,7 +194,7 @@ class Runtime:
         self._classify_next = True
         self._present: dict[int, float] = {}
         self._cycle_truth: list[Any] = []
-        self._track: collections.deque[TrackPoint] = collections.deque(maxlen=2000)
+        self._track: collections.deque[TrackPoint] = collections.deque(maxlen=TRACK_POINTS)
         self._track_tuple: tuple[TrackPoint, ...] = ()
         self._events: collections.deque[str] = collections.deque(maxlen=50)
         self._scenario: list[Any] = []
@@ -464,27 +464,23 @@ class Runtime:
         collects, walk by teleop (manual) or by the visual following in the terrain's search mode."""
         s = self.learning
         if s is None or not s.walking:
-            self.vision.walk_on(None)
             self._steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)  # ends the cycle in progress, then stands
-            return
-        if s.plan.drive == "manual":
-            v, w, t_cmd = self._teleop
-            if t - t_cmd > self.settings.service.deadman_s:
-                v, w = 0.0, 0.0
+        elif s.plan.drive == "manual":
+            self._steer = self._teleop_command(t)
             if self.gait.phase is None:  # only straight cycles are recorded (§4.2.3)
-                self._classify_next = abs(w) <= self.settings.tactile.turn_threshold_rad_s
-            self._steer = (v, w)
-            self.gait.command(v, w)
-            return
-        self.vision.walk_on(search_mode_for(s.wizard.terrain, s.class_map))
-        if self.gait.phase is None:
-            omegas, self._visual_omegas = self._visual_omegas, []
-            w = float(np.mean(omegas)) if omegas else self._visual[1]
-            cmd = self.scheduler.next(w)
-            self._classify_next = cmd.classify
-            self._steer = (self.settings.gait.default_speed_m_s, cmd.turn_rad_s)
+                self._classify_next = abs(self._steer[1]) <= self.settings.tactile.turn_threshold_rad_s
             self.gait.command(*self._steer)
+        elif self.gait.phase is None:
+            self._command_cycle(self.settings.gait.default_speed_m_s, self._visual_turn())
+
+    def _wizard_search_mode(self) -> str | None:
+        """The path-search mode vision follows: the learnt terrain's while the semi-autonomous
+        wizard walks (server/learning.py), else None (the road, as set)."""
+        s = self.learning
+        if self.mode != "learning" or s is None or s.plan.drive != "semi-autonomous" or not s.walking:
+            return None
+        return s.search_modes[s.wizard.terrain]
 
     def _need_sim(self, what: str) -> None:
         if not self.is_sim:
@@ -606,18 +602,14 @@ class Runtime:
 
     async def _gait_tick(self, t: float) -> None:
         self._apply_commands()
-        if self.mode != "learning" and (self.vision.search_mode is not None or self.vision.roi_centre != 0.5):
-            self.vision.walk_on(None)  # the wizard's view of the terrain ends with its mode
+        self.vision.walk_on(self._wizard_search_mode())
         if self._fault_until is not None and t >= self._fault_until:
             self.backend.camera.set_fault(None)
             self._fault_until = None
             self._log("fault cleared")
         if self.mode == "teleop":
-            v, w, t_cmd = self._teleop
-            if t - t_cmd > self.settings.service.deadman_s:
-                v, w = 0.0, 0.0
-            self._steer = (v, w)
-            self.gait.command(v, w)
+            self._steer = self._teleop_command(t)
+            self.gait.command(*self._steer)
         elif self.mode == "idle":
             self._steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)
@@ -625,11 +617,7 @@ class Runtime:
             self._learning_command(t)
         elif self.mode == "autonomous" and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
-            v, turn = self._command_for_next_cycle()
-            cmd = self.scheduler.next(turn)
-            self._classify_next = cmd.classify
-            self._steer = (v, cmd.turn_rad_s)
-            self.gait.command(v, cmd.turn_rad_s)
+            self._command_cycle(*self._command_for_next_cycle())
         need = self.gait.reads_needed()
         try:
             readings = await self._call(self.backend.bus.read_present, [SERVO_IDS[j] for j in need])
@@ -730,12 +718,27 @@ class Runtime:
         tactile: θ̇ of Eq. 4.3 times the gait's full turn rate, control/tactile.py)."""
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
-            # the mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on
-            # one command, which a single frame (a shadow edge, a bush) should not set alone
-            omegas, self._visual_omegas = self._visual_omegas, []
-            return speed, float(np.mean(omegas)) if omegas else self._visual[1]
+            return speed, self._visual_turn()
         self._visual_omegas = []
         return speed, turn_rate(self.tactile.action, self.limits()[1])
+
+    def _visual_turn(self) -> float:
+        """The mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on one
+        command, which a single frame (a shadow edge, a bush) should not set alone."""
+        omegas, self._visual_omegas = self._visual_omegas, []
+        return float(np.mean(omegas)) if omegas else self._visual[1]
+
+    def _command_cycle(self, speed: float, turn: float) -> None:
+        """Command the next gait cycle through the §4.2.3 alternation (it says whether to classify)."""
+        cmd = self.scheduler.next(turn)
+        self._classify_next = cmd.classify
+        self._steer = (speed, cmd.turn_rad_s)
+        self.gait.command(speed, cmd.turn_rad_s)
+
+    def _teleop_command(self, t: float) -> tuple[float, float]:
+        """The teleop (speed, turn), or (0, 0) once ``service.deadman_s`` has passed without a command."""
+        v, w, t_cmd = self._teleop
+        return (0.0, 0.0) if t - t_cmd > self.settings.service.deadman_s else (v, w)
 
     async def _vision_loop(self) -> None:
         clock = self.clock

@@ -30,6 +30,10 @@ class LoopStats:
     ticks: int
 
 
+#: Cycle-end points the runtime keeps in ``Snapshot.track``.
+TRACK_POINTS = 2000
+
+
 @dataclass(frozen=True)
 class TrackPoint:
     t: float

@@ -80,6 +80,7 @@ class Vision:
         #: path-search mode and reference-region centre while the learning wizard walks a terrain
         self.search_mode: str | None = None
         self.roi_centre = 0.5
+        self._walk_mode: str | None = None
 
     def calibrate(self, images: Sequence[np.ndarray]) -> float:
         """θ by minimum entropy over ``images`` (Alg. 4.2); kept for the following frames."""
@@ -110,6 +111,9 @@ class Vision:
         road search follows it; the seed's inverted ``off_road`` search is for a mask of the road
         (fixed τ, colour), where it is kept.
         """
+        if mode == self._walk_mode:
+            return  # called every gait tick: nothing to change
+        self._walk_mode = mode
         adaptive = self.s.method == "intrinsic" and self.s.threshold == "roi"
         centre = {"left_border": 1 - BORDER_ROI_CENTRE, "right_border": BORDER_ROI_CENTRE}.get(mode or "", 0.5)
         self.search_mode = "road" if (mode == "off_road" and adaptive) else mode

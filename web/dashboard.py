@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from control.gait.kinematics import LegGeometry
-from server.snapshot import CONTROLLERS, MODES, Snapshot
+from server.learning import world_terrains
+from server.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +43,8 @@ PUSH_DEG = 30.0
 _XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not a date
 
 
-#: Segments of the track node: the runtime keeps the last 2000 cycle-end points.
-TRACK_CAPACITY = 2000
+#: Segments of the track node: as many as the runtime keeps cycle-end points.
+TRACK_CAPACITY = TRACK_POINTS
 
 
 def srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
@@ -132,11 +133,10 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
 
 
 def default_terrains(world: Any) -> list[str]:
-    """What a world offers to learn: road, verges and both borders (Table 5.1 naming)."""
+    """What to learn by default: the world's road, verges and borders; on the real robot a park's."""
     if world is None:
         return ["asphalt", "grass", "grass-asphalt", "asphalt-grass"]
-    road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
-    return list(dict.fromkeys([road, left, right, f"{left}-{road}", f"{road}-{right}"]))
+    return list(world_terrains(world))
 
 
 def learning_markdown(view: dict | None) -> str:
@@ -146,7 +146,7 @@ def learning_markdown(view: dict | None) -> str:
     got = ", ".join(f"{k} {v}" for k, v in view["collected"].items())
     lines = [
         f"**{view['state']}** — {view['message']}",
-        f"- terrain {view['terrain_index'] + 1 if view['terrain_index'] < len(view['terrains']) else len(view['terrains'])} of {len(view['terrains'])}, {view['cycles']} cycles each, {view['drive']}",
+        f"- terrain {min(view['terrain_index'] + 1, len(view['terrains']))} of {len(view['terrains'])}, {view['cycles']} cycles each, {view['drive']}",
         f"- kept cycles: {got}" + (f" ({view['discarded']} discarded)" if view["discarded"] else ""),
         f"- into `{view['out']}`",
     ]
