@@ -82,6 +82,43 @@ def build_report(
     )
 
 
+#: Bin edges of |commanded turn rate| [rad/s] for :func:`accuracy_by_turn` (0 = straight cycles;
+#: the gait's full turn rate is 0.163 rad/s with the default 12° per half cycle).
+TURN_BIN_EDGES: tuple[float, ...] = (0.0, 1e-6, 0.02, 0.04, 0.055, 0.07, 0.1, 0.13, float("inf"))
+
+
+def accuracy_by_turn(
+    turn_rad_s: Sequence[float],
+    true_generic: Sequence[str],
+    pred_generic: Sequence[str],
+    edges: Sequence[float] = TURN_BIN_EDGES,
+) -> list[dict[str, Any]]:
+    """Generic-class accuracy per bin of |turn rate| of the classified cycle itself (§4.2.3: the
+    SVM is trained on straight steps; this says up to which turn rate its predictions still hold,
+    i.e. where ``tactile.turn_threshold_rad_s`` may lie). Bins [lo, hi), empty ones left out."""
+    turn = np.abs(np.asarray(turn_rad_s, dtype=float))
+    ok = np.asarray(true_generic, dtype=str) == np.asarray(pred_generic, dtype=str)
+    if not (turn.shape == ok.shape):
+        raise ValueError(f"accuracy_by_turn: {turn.size} turn rates for {ok.size} predictions")
+    rows = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (turn >= lo) & (turn < hi)
+        n = int(sel.sum())
+        if n:
+            rows.append({"lo_rad_s": float(lo), "hi_rad_s": float(hi), "n": n, "accuracy": float(ok[sel].mean())})
+    return rows
+
+
+def turn_table_text(rows: list[dict[str, Any]]) -> str:
+    """The rows of :func:`accuracy_by_turn` as a small text table."""
+    out = ["accuracy by |turn rate| of the cycle [rad/s]:"]
+    for r in rows:
+        hi = "inf" if r["hi_rad_s"] == float("inf") else f"{r['hi_rad_s']:.3f}"
+        span = "0 (straight)" if r["hi_rad_s"] <= 1e-6 else f"{r['lo_rad_s']:.3f}-{hi}"
+        out.append(f"  {span:<14}{r['n']:>6d} cycles  {r['accuracy']:.1%}")
+    return "\n".join(out) + "\n"
+
+
 def _confusion(true: np.ndarray, pred: np.ndarray, labels: list[str]) -> tuple[list[list[int]], dict[str, float | None]]:
     index = {lab: i for i, lab in enumerate(labels)}
     m = np.zeros((len(labels), len(labels)), dtype=int)

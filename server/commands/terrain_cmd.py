@@ -25,7 +25,7 @@ import numpy as np
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import evaluate
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
-from perception.terrain.report import confusion_png
+from perception.terrain.report import accuracy_by_turn, confusion_png, turn_table_text
 from server.config import Settings
 from server.terrain_dataset import default_model_path, load_features, load_model, quantize_support_vectors
 from server.terrain_training import save_result, train_dataset
@@ -115,6 +115,11 @@ def run_eval(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.dataset}: {e}") from None
     report = evaluate(model, x, labels)
     result = {"model": str(args.model), **report.to_dict(), "skipped": skipped}
+    turns = [r.turn_rad_s for r in ds.records]
+    by_turn = None
+    if any(abs(t) > 0 for t in turns):  # the dataset holds turning cycles (§4.2.3): how far the model holds
+        by_turn = accuracy_by_turn(turns, model.class_map.map(labels), model.predict(x))
+        result["by_turn"] = by_turn
     if args.png:
         Path(args.png).write_bytes(confusion_png(report))
         result["png"] = args.png
@@ -122,6 +127,8 @@ def run_eval(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2))
     else:
         print(report.to_text(), end="")
+        if by_turn:
+            print("\n" + turn_table_text(by_turn), end="")
     return 0
 
 

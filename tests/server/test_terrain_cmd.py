@@ -37,6 +37,25 @@ def test_train_then_eval_json(tmp_path, capsys):
     assert set(ev["per_class_recall"]) == {"On", "Off", "Off_left", "Off_right"}
 
 
+def test_eval_reports_accuracy_by_turn_rate_when_the_cycles_turn(tmp_path, capsys):
+    make(tmp_path / "train", {lab: 12 for lab in PARK})
+    model = tmp_path / "m.skops"
+    assert main(["terrain", "train", str(tmp_path / "train"), "--out", str(model)]) == 0
+    capsys.readouterr()
+    assert main(["terrain", "eval", str(model), str(tmp_path / "train"), "--json"]) == 0
+    assert "by_turn" not in json.loads(capsys.readouterr().out)  # straight cycles only: no table
+    rng = np.random.default_rng(3)
+    with DatasetWriter(tmp_path / "turn", world="synthetic", session="t") as w:
+        for i, rate in enumerate([0.0, 0.0, 0.03, -0.03, 0.03, 0.09, -0.2]):
+            w.write(synthetic_cycle("asphalt", rng, index=i, turn_rad_s=rate), "asphalt")
+    capsys.readouterr()
+    assert main(["terrain", "eval", str(model), str(tmp_path / "turn"), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["by_turn"]
+    assert [(r["lo_rad_s"], r["n"]) for r in rows] == [(0.0, 2), (0.02, 3), (0.07, 1), (0.13, 1)]  # |turn|, bins [lo, hi)
+    assert main(["terrain", "eval", str(model), str(tmp_path / "turn")]) == 0
+    assert "accuracy by |turn rate|" in capsys.readouterr().out
+
+
 def test_too_few_cycles_names_label_and_file(tmp_path, capsys):
     make(tmp_path / "d", {"asphalt": 8, "grass": 3})
     rc = main(["terrain", "train", str(tmp_path / "d"), "--out", str(tmp_path / "m.skops")])

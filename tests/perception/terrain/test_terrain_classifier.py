@@ -7,7 +7,7 @@ import skops.io as sio
 from perception.terrain import classifier as C
 from perception.terrain.classes import ClassMap, ClassMapError, TerrainClass
 from perception.terrain.features import FEATURE_VERSION, cycle_features
-from perception.terrain.report import confusion_png
+from perception.terrain.report import accuracy_by_turn, confusion_png
 from perception.terrain.synthetic import synthetic_cycle
 
 PARK = ["asphalt", "grass", "dirt", "asphalt-grass", "grass-asphalt", "asphalt-dirt", "dirt-asphalt"]
@@ -114,3 +114,18 @@ def test_bad_training_data(park):
         C.train(x[:, :10], y)
     with pytest.raises(ClassMapError):
         C.train(x, ["a-b-c"] * 30 + y[30:])
+
+
+def test_accuracy_by_turn_hand_computed():
+    turn = [0.0, 0.0, 0.0, 0.05, -0.05, 0.06, 0.2]
+    true = ["On", "On", "Off", "On", "Off_left", "On", "Off"]
+    pred = ["On", "Off", "Off", "On", "Off", "On", "On"]
+    rows = accuracy_by_turn(turn, true, pred, edges=(0.0, 1e-6, 0.055, 0.1, float("inf")))
+    assert [(r["lo_rad_s"], r["n"], round(r["accuracy"], 4)) for r in rows] == [
+        (0.0, 3, 0.6667),  # straight: 2 of 3
+        (1e-6, 2, 0.5),  # |±0.05|: 1 of 2
+        (0.055, 1, 1.0),
+        (0.1, 1, 0.0),
+    ]
+    with pytest.raises(ValueError, match="2 turn rates for 1 predictions"):
+        accuracy_by_turn([0.0, 0.1], ["On"], ["On"])
