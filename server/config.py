@@ -10,12 +10,13 @@ Sources, highest priority first: keyword arguments, environment variables
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -115,7 +116,23 @@ class TerrainSettings(_Section):
     resample_hz: float = Field(100.0, gt=0, description="Resampling rate of the position errors [Hz] (§2.2.3)")
     cycles_per_prediction: int = Field(3, ge=1, description="Gait cycles combined for one prediction (§4.2.2)")
     svm_c: float = Field(10.0, gt=0, description="SVM regularisation C [-]")
-    svm_gamma: str = Field("scale", description="SVM RBF kernel gamma [-]")
+    svm_gamma: str | float = Field(
+        "scale",
+        description="SVM RBF kernel gamma [-]: scale = 1/240 on the standardised features, or a number; a session's few cycles generalise better with ~1e-3 (docs/learning.md)",
+    )
+
+    @field_validator("svm_gamma", mode="before")
+    @classmethod
+    def _gamma(cls, v: Any) -> str | float:
+        if v in ("scale", "auto"):
+            return v
+        try:
+            g = float(v)
+        except (TypeError, ValueError):
+            g = float("nan")
+        if not (g > 0 and math.isfinite(g)):
+            raise ValueError(f"must be 'scale', 'auto' or a number > 0, got {v!r}")
+        return g
 
 
 class TactileSettings(_Section):

@@ -25,9 +25,25 @@ def test_toml_file_and_environment(tmp_path, monkeypatch):
     assert Settings.load(f).tactile.kp == 0.3  # the environment wins over the file
 
 
+def test_svm_gamma_is_scale_auto_or_a_positive_number(tmp_path, monkeypatch):
+    f = tmp_path / "g.toml"
+    f.write_text("[terrain]\nsvm_gamma = 1e-3\n")
+    assert Settings.load(f).terrain.svm_gamma == 0.001
+    monkeypatch.setenv("HEXROAD_TERRAIN__SVM_GAMMA", "0.0003")  # a string from the environment: a number
+    assert Settings.load(None).terrain.svm_gamma == 0.0003
+    monkeypatch.setenv("HEXROAD_TERRAIN__SVM_GAMMA", "auto")
+    assert Settings.load(None).terrain.svm_gamma == "auto"
+
+
 @pytest.mark.parametrize(
     "body, needle",
-    [("[tactile]\nkp = 'x'\n", "tactile.kp"), ("[tactile\n", "malformed TOML"), ("[nope]\na = 1\n", "nope")],
+    [
+        ("[tactile]\nkp = 'x'\n", "tactile.kp"),
+        ("[tactile\n", "malformed TOML"),
+        ("[nope]\na = 1\n", "nope"),
+        ("[terrain]\nsvm_gamma = 'wide'\n", "terrain.svm_gamma"),
+        ("[terrain]\nsvm_gamma = -0.1\n", "a number > 0"),
+    ],
 )
 def test_bad_settings_files_name_file_and_field(tmp_path, body, needle):
     f = tmp_path / "bad.toml"
