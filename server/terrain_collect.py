@@ -43,8 +43,9 @@ runtime does not classify such a cycle, so it is never recorded. The other half 
 up to the threshold): the runtime walks and classifies those, so they are recorded like the
 straight ones (their ``turn_rad_s`` says so). The other episodes walk straight
 throughout. The first cycle after the robot is put down (the first step from the neutral stance) is
-recorded too when pure, because the runtime classifies it as well (``warmup_cycles`` = 0; set it to
-skip such cycles).
+recorded too when pure (``warmup_cycles`` = 0): the shipped model was trained with such cycles as
+extra data, though the runtime no longer classifies that transient — for an evaluation set of what
+the runtime classifies, set ``warmup_cycles`` = 1.
 
 Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps) are
 counted per reason, never written.
