@@ -163,13 +163,6 @@ def cross_validate(
     return build_report(labels, pred.astype(str), class_map, kind=f"{folds}-fold cross-validation")
 
 
-def evaluate(model: TerrainModel, x: np.ndarray, labels: Sequence[str]) -> ClassificationReport:
-    """Report of ``model`` on held-out per-cycle features and their sub-terrain labels."""
-    x = np.asarray(x, dtype=float)
-    labels = np.asarray(labels, dtype=str)
-    return build_report(labels, model.predict_sub(x).astype(str), model.class_map, kind="evaluation")
-
-
 def dumps(model: TerrainModel) -> bytes:
     """The model as skops bytes (a zip of JSON and arrays: no code runs when loading it)."""
     import skops.io as sio

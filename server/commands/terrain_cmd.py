@@ -23,9 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from perception.terrain.classes import ClassMap
-from perception.terrain.classifier import evaluate
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
-from perception.terrain.report import accuracy_by_turn, confusion_png, turn_table_text
+from perception.terrain.report import accuracy_by_turn, build_report, confusion_png, turn_table_text
 from server.config import Settings
 from server.terrain_dataset import default_model_path, load_features, load_model, quantize_support_vectors
 from server.terrain_training import save_result, train_dataset
@@ -113,12 +112,13 @@ def run_eval(args: argparse.Namespace) -> int:
         model.class_map.map(sorted(set(labels)))
     except ValueError as e:
         raise ValueError(f"{args.dataset}: {e}") from None
-    report = evaluate(model, x, labels)
+    pred_sub = model.predict_sub(x).astype(str)  # one prediction per cycle, for both reports
+    report = build_report(labels, pred_sub, model.class_map, kind="evaluation")
     result = {"model": str(args.model), **report.to_dict(), "skipped": skipped}
     turns = [r.turn_rad_s for r in ds.records]
     by_turn = None
     if any(abs(t) > 0 for t in turns):  # the dataset holds turning cycles (§4.2.3): how far the model holds
-        by_turn = accuracy_by_turn(turns, model.class_map.map(labels), model.predict(x))
+        by_turn = accuracy_by_turn(turns, model.class_map.map(labels), model.class_map.map(pred_sub))
         result["by_turn"] = by_turn
     if args.png:
         Path(args.png).write_bytes(confusion_png(report))
