@@ -77,7 +77,7 @@ class TerrainIndicators(Protocol):
 
 @dataclass(frozen=True)
 class FusionParams:
-    """Switch thresholds (names as in server.config.FusionSettings)."""
+    """Switch thresholds (names as in server.config.settings.FusionSettings)."""
 
     quality_low: float = 0.3  # [-] q below this: vision off (§4.4.1)
     quality_high: float = 0.5  # [-] q above this (and On): vision back (§4.4.1, 4.4.3)

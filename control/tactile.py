@@ -52,7 +52,7 @@ from perception.terrain.classes import TerrainClass
 
 @dataclass(frozen=True)
 class TactileParams:
-    """The control law's constants (names as in server.config.TactileSettings; §5.2.1 defaults)."""
+    """The control law's constants (names as in server.config.settings.TactileSettings; §5.2.1 defaults)."""
 
     history: int = 10  # N [samples]
     eta: float = 2.0  # η, ageing factor [-]

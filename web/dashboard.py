@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from control.gait.kinematics import LegGeometry
-from server.learning import world_terrains
-from server.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
+from server.learning.session import world_terrains
+from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -500,7 +500,7 @@ class Dashboard:
 
 
 def _limits(rt: Any) -> tuple[float, float]:
-    from server.api import teleop_limits
+    from server.service.api import teleop_limits
 
     lim = teleop_limits(rt.settings)
     return lim["speed"], lim["turn_rate"]

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from server.snapshot import Snapshot
+from server.runtime.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from control.gait.records import LEGS
+from perception.records import LEGS
 
 COXA_M = 0.052
 FEMUR_M = 0.066

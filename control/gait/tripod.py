@@ -39,12 +39,12 @@ import numpy as np
 
 from control.gait.kinematics import LegGeometry, UnreachableError, angles_to_ticks
 from control.gait.levelling import level
-from control.gait.records import FEMUR, FRONT_LEG_JOINTS, TRIPLE_A, TRIPLE_B, GaitCycle, ServoSample, joint
+from perception.records import FEMUR, FRONT_LEG_JOINTS, TRIPLE_A, TRIPLE_B, GaitCycle, ServoSample, joint
 
 
 @dataclass(frozen=True)
 class GaitParams:
-    """The gait's tunables; server.config.GaitSettings holds their defaults and units."""
+    """The gait's tunables; server.config.settings.GaitSettings holds their defaults and units."""
 
     body_height_m: float
     stance_radius_m: float

@@ -4,6 +4,6 @@ features    240 gait-phase features per cycle, combining 3 cycles (FEATURE_VERSI
 classes     generic classes On / Off / Off_left / Off_right (Eq. 4.1) and the sub-terrain map
 classifier  scaler + SVC, cross-validation, skops (de)serialisation
 report      confusion matrices as dict / text / PNG bytes
-dataset     the JSON Lines gait-cycle record format (files: server/terrain_dataset.py)
+dataset     the JSON Lines gait-cycle record format (files: server/terrain/dataset.py)
 synthetic   made-up cycles for tests and benchmarks
 """

@@ -1,5 +1,5 @@
 """Gait-cycle dataset records: pure (de)serialisation; the files are written and read in
-``server.terrain_dataset``.
+``server.terrain.dataset``.
 
 Format ``hexroad-terrain-cycle`` version 1 — JSON Lines (UTF-8, one JSON object per line, ``\\n``
 terminated), one line per gait cycle, readable with any JSON parser::
@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from control.gait.records import FRONT_LEG_JOINTS, PHASES, GaitCycle
+from perception.records import FRONT_LEG_JOINTS, PHASES, GaitCycle
 
 from .features import RESAMPLE_HZ, FeatureError, features
 

@@ -1,6 +1,6 @@
 """Gait-phase features of the front legs' servo position errors (§2.2.3).
 
-Per gait cycle (phases BL .. D', see ``control.gait.records``):
+Per gait cycle (phases BL .. D', see ``perception.records``):
 
 1. the position error e = present − goal [ticks] of the 6 front-leg servos (coxa, femur, tibia of
    LF, then of RF: ``FRONT_LEG_JOINTS``), read irregularly at the bus rate (~20-50 Hz; NaN where a
@@ -50,7 +50,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from control.gait.records import FRONT_LEG_JOINTS, LEGS, PHASES, GaitCycle
+from perception.records import FRONT_LEG_JOINTS, LEGS, PHASES, GaitCycle
 
 #: Bump when anything changes the meaning of a feature vector; models of another version are refused.
 FEATURE_VERSION = 1

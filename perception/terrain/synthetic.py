@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from control.gait.records import FRONT_LEG_JOINTS, N_JOINTS, GaitCycle, ServoSample
+from perception.records import FRONT_LEG_JOINTS, N_JOINTS, GaitCycle, ServoSample
 
 #: terrain -> (softness [ticks], roughness [ticks])
 TERRAINS: dict[str, tuple[float, float]] = {

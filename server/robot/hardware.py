@@ -1,6 +1,6 @@
 """The real robot as the runtime's backend: the AX-12A bus on a serial port and the USB camera.
 
-``HardwareBackend.open(settings, port, camera)`` opens :class:`~server.robot.dynamixel.AX12Bus`
+``HardwareBackend.open(settings, port, camera)`` opens :class:`~server.robot.ax12.bus.AX12Bus`
 on ``port`` (a ``/dev/ttyUSB0``, a ``/dev/serial/by-id/...`` name, or the ``/dev/pts/N`` of
 ``hexroad servo emulate`` / ``hexroad sim bus``) and, when ``camera`` is given, an
 :class:`~server.robot.camera.OpenCVCamera` on it (device index, ``/dev/videoN`` or a video file).
@@ -36,8 +36,8 @@ import logging
 import threading
 from typing import Any, Callable, Mapping, Sequence
 
-from server.config import Settings
-from server.robot.dynamixel import AX12Bus, BusHealth, ServoFault
+from server.config.settings import Settings
+from server.robot.ax12.bus import AX12Bus, BusHealth, ServoFault
 from server.robot.interfaces import Camera, ServoBus, ServoReading
 
 log = logging.getLogger(__name__)
@@ -195,13 +195,13 @@ def runtime_for_serial(port: str | None, settings: Settings | None = None, camer
                        terrain_model: str | None = None):
     """The runtime on the real robot (or ``hexroad sim bus``'s pty): live clock, HardwareBackend.
 
-    What ``Runtime.for_serial`` does (server/runtime.py); here until the runtime grows it.
+    What ``Runtime.for_serial`` does (server/runtime/supervisor.py); here until the runtime grows it.
     Without a camera the tactile controller steers: image quality is 0 for good (§4.4.1), and the
     fused switch, which starts on the visual controller and hears of image quality only from the
     vision loop (not run without a camera), would otherwise wait for a frame that never comes.
     """
-    from server.clock import LiveClock
-    from server.runtime import Runtime, load_terrain_model
+    from server.runtime.clock import LiveClock
+    from server.runtime.supervisor import Runtime, load_terrain_model
 
     settings = settings or Settings()
     model = load_terrain_model(terrain_model)

@@ -1,7 +1,7 @@
 """The interfaces the gait and the vision loop drive: a servo bus and a camera.
 
 Both backends implement them, the MuJoCo simulator (``server.robot.sim``) and the real robot
-(``server.robot.dynamixel``, ``server.robot.camera``), so that the loops never know which one
+(``server.robot.ax12.bus``, ``server.robot.camera``), so that the loops never know which one
 they drive. Everything on the bus is in servo ticks (AX-12A: 0..1023 over 300 deg, 512 = centre).
 """
 

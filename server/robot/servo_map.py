@@ -1,6 +1,6 @@
 """Which servo ID drives which joint (the standard PhantomX Mark II numbering).
 
-Joint order is the gait's (control.gait.records): legs LF, LM, LR, RF, RM, RR, each coxa, femur,
+Joint order is the gait's (perception.records): legs LF, LM, LR, RF, RM, RR, each coxa, femur,
 tibia. IDs: LF 1/3/5, RF 2/4/6, LR 7/9/11, RR 8/10/12, LM 13/15/17, RM 14/16/18.
 """
 

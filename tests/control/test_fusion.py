@@ -104,7 +104,7 @@ def test_decision_reports_switch_and_reason():
 def test_params_validated_and_from_settings():
     with pytest.raises(ValueError, match="quality_low"):
         FusionParams(quality_low=0.6, quality_high=0.5)
-    from server.config import Settings
+    from server.config.settings import Settings
 
     p = FusionParams.from_mapping(Settings().fusion.model_dump())
     assert p == FusionParams()

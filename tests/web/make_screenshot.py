@@ -27,7 +27,7 @@ def main(seconds: float = 60.0, out: str = "docs/img/dashboard.png") -> None:
     from playwright.sync_api import sync_playwright
 
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "server.cli", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"],
+    proc = subprocess.Popen([sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     links = {}
     while not {"rest", "dashboard"} <= set(links):

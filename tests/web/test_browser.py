@@ -59,7 +59,7 @@ def service():
     pytest.importorskip("playwright")
     learn_root = tempfile.mkdtemp(prefix="hexroad-learning-")  # the wizard's sessions, not in the checkout
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1", HEXROAD_LEARNING__OUT_ROOT=learn_root)
-    cmd = [sys.executable, "-m", "server.cli", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"]
+    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     links: dict[str, str] = {}
     lines = []

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from fake_runtime import FakeRuntime
 
-from server.snapshot import TrackPoint
+from server.runtime.snapshot import TrackPoint
 from web.dashboard import TERRAIN_COLOURS, Dashboard, draw_camera, srgb_to_linear, terrain_map, track_segments
 from web.telemetry import Telemetry
 
@@ -149,7 +149,7 @@ def test_telemetry_records_a_verifiable_rrd(tmp_path: Path):
 
 def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
     from control.learning import plan_from
-    from server.learning import LearningSession
+    from server.learning.session import LearningSession
     from server.robot.sim.world import load_world
     from web.dashboard import default_terrains, learning_markdown
 

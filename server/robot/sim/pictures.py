@@ -13,7 +13,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from server.config import Settings
+from server.config.settings import Settings
 from server.robot.sim.camera import SimCamera
 from server.robot.sim.simulator import SimRobot
 from server.robot.sim.world import load_world

@@ -1,6 +1,6 @@
 """The simulated robot in real time: a thread that steps the physics paced to the wall clock.
 
-``SimRobot`` is not thread-safe, and in lockstep (server/lockstep.py) the gait advances it itself.
+``SimRobot`` is not thread-safe, and in lockstep (server/runtime/lockstep.py) the gait advances it itself.
 In live mode the world does not wait for the gait: :class:`RealtimeSim` owns the stepping. Its
 thread advances the physics in small chunks (``chunk_s``, a whole number of time steps, ~5 ms)
 and sleeps between them so that simulated time follows ``rate`` x wall time. Every other thread
@@ -24,8 +24,8 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from control.gait.records import LEGS
-from server.robot.bus_emulator import ServoState
+from perception.records import LEGS
+from server.robot.ax12.emulator import ServoState
 from server.robot.interfaces import ServoBus, ServoReading
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.bus import SimServoBus
@@ -269,13 +269,13 @@ class SimServoBackend:
 
 
 def sim_bus_emulator(realtime: RealtimeSim, *, baud: int = 1_000_000, servo_ids: Sequence[int] = SERVO_IDS, **kw):
-    """A :class:`~server.robot.bus_emulator.BusEmulator` (not started) serving the simulated servos.
+    """A :class:`~server.robot.ax12.emulator.BusEmulator` (not started) serving the simulated servos.
 
     The simulated robot stands with its servos holding (torque on, goal = present); the emulated
     control tables are set to match (Torque Enable = 1), as on a robot that was powered and stood up.
     """
-    from server.robot import ax_protocol as ax
-    from server.robot.bus_emulator import BusEmulator
+    from server.robot.ax12 import protocol as ax
+    from server.robot.ax12.emulator import BusEmulator
 
     backend = SimServoBackend(realtime, servo_ids)
     emu = BusEmulator(ids=servo_ids, baud=baud, backend=backend, **kw)

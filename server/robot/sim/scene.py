@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from control.gait.kinematics import COXA_M, FEMUR_M, JOINT_LIMITS, MOUNTS, TIBIA_M
-from control.gait.records import LEGS
+from perception.records import LEGS
 from server.robot.sim.terrains import TERRAINS
 from server.robot.sim.world import World
 

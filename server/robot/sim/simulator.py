@@ -16,8 +16,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from control.gait.kinematics import RAD_PER_TICK, LegGeometry  # noqa: E402
-from control.gait.records import LEGS  # noqa: E402
-from server.config import Settings  # noqa: E402
+from perception.records import LEGS  # noqa: E402
+from server.config.settings import Settings  # noqa: E402
 from server.robot.sim.scene import FOOT_RADIUS_M, SceneOptions, fill_hfields, scene_xml, terrain_grid  # noqa: E402
 from server.robot.sim.servo_model import AX12Params, torque  # noqa: E402
 from server.robot.sim.world import World, generic_class, sub_terrain_label  # noqa: E402
@@ -146,7 +146,7 @@ class SimRobot:
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
         from control.gait.tripod import neutral_stance
-        from server.lockstep import gait_params  # here: lockstep imports this module
+        from server.runtime.lockstep import gait_params  # here: lockstep imports this module
 
         g = self.settings.gait
         feet = neutral_stance(gait_params(self.settings), self.geometry)

@@ -36,8 +36,8 @@ def test_ik_fk_round_trip_on_a_grid_of_footholds():
     """Over the stride the gait uses around its stance (tripod.neutral_stance): [-7a/6, +3a/2] of
     a = 4 cm, ±1 cm sideways, from 1 cm below to one lift (4 cm) above the footholds."""
     from control.gait.tripod import neutral_stance
-    from server.config import Settings
-    from server.lockstep import gait_params
+    from server.config.settings import Settings
+    from server.runtime.lockstep import gait_params
 
     feet = neutral_stance(gait_params(Settings()), GEO)
     for leg in range(6):

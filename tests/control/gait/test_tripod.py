@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from control.gait.kinematics import LegGeometry
-from control.gait.records import FEMUR, PHASES, TRIPLE_A, TRIPLE_B, joint
+from perception.records import FEMUR, PHASES, TRIPLE_A, TRIPLE_B, joint
 from control.gait.tripod import GaitParams, Stage, TripodGait, neutral_stance
 
 PARAMS = GaitParams(

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from control.gait.records import GaitCycle, ServoSample
+from perception.records import GaitCycle, ServoSample
 from perception.terrain.features import (
     FEATURE_VERSION,
     N_FEATURES,

@@ -7,8 +7,8 @@ from perception.vision.colour import colour_mask, learn_bottom_centre
 from perception.vision.image import ImageError
 from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
 from perception.vision.synthetic import render, true_theta_deg
-from server.config import Settings
-from server.vision_models import Vision
+from server.config.settings import Settings
+from server.vision.facade import Vision
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from perception.vision.quality import QualityModel, brightness, fit, rms_contrast
-from server.vision_models import ModelFileError, load_quality_model
+from server.vision.facade import ModelFileError, load_quality_model
 
 
 def half_image():

@@ -18,9 +18,9 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from server.config import Settings  # noqa: E402
-from server.runtime import SIM_THETA_DEG
-from server.vision_models import Vision  # noqa: E402
+from server.config.settings import Settings  # noqa: E402
+from server.runtime.supervisor import SIM_THETA_DEG
+from server.vision.facade import Vision  # noqa: E402
 
 
 def road_truth(robot, world, width, height, ground_z):

@@ -86,9 +86,9 @@ def evaluate(d: Path, settings=None, thetas: dict | None = None) -> list[dict]:
 
     ``thetas``: source -> θ to skip the calibration (filled in when given empty).
     """
-    from server.vision_models import Vision
+    from server.vision.facade import Vision
 
-    from server.config import Settings
+    from server.config.settings import Settings
 
     settings = settings or Settings()
     imgs = road_images(d)

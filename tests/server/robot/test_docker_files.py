@@ -46,7 +46,7 @@ def test_commands_use_the_real_console_script():
 
 
 def test_servo_subcommands_exist_in_the_cli():
-    from server.cli import build_parser
+    from server.cli.main import build_parser
 
     p = build_parser()
     p.parse_args(["servo", "scan", "--port", "/dev/ttyUSB0", "--json"])  # the README's example

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from server.config import BusSettings, Settings
-from server.robot.bus_emulator import BusEmulator
+from server.config.settings import BusSettings, Settings
+from server.robot.ax12.emulator import BusEmulator
 from server.robot.hardware import HardwareBackend
 from server.robot.interfaces import Camera, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
@@ -97,7 +97,7 @@ def test_a_servo_missing_at_start_is_a_fault_at_open():
 
 
 def test_error_byte_overload_is_a_fault_naming_the_servo():
-    from server.robot import ax_protocol as ax
+    from server.robot.ax12 import protocol as ax
 
     with BusEmulator() as e, HardwareBackend.open(settings(), e.device) as hw:
         e.set_error_bits(RF_FEMUR, ax.ERR_OVERLOAD)
@@ -136,7 +136,7 @@ def test_open_without_a_port_or_with_a_bad_one():
 
 def test_torque_off_stays_off_while_goals_keep_coming():
     """AX-12A: a goal write turns torque on. After torque off for all, the backend drops goal writes."""
-    from server.robot import ax_protocol as ax
+    from server.robot.ax12 import protocol as ax
 
     with BusEmulator() as e, HardwareBackend.open(settings(), e.device) as hw:
         goals = {sid: 512 for sid in SERVO_IDS}

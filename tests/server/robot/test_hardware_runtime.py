@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from server.config import BusSettings, Settings
+from server.config.settings import BusSettings, Settings
 from server.robot.hardware import HardwareBackend, runtime_for_serial
 from server.robot.sim.realtime import RealtimeSim, sim_bus_emulator
 from server.robot.sim.simulator import SimRobot
@@ -148,7 +148,7 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
     try:
         env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1", HEXROAD_BUS__TIMEOUT_S="0.03")
         serve = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--serial", bus.device, "--port", "0", "--no-dashboard",
+            [sys.executable, "-m", "server.cli.main", "serve", "--serial", bus.device, "--port", "0", "--no-dashboard",
              "--no-rerun", "--seconds", "120"],
             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )

@@ -7,12 +7,12 @@ import time
 
 import pytest
 
-from server.cli import main
-from server.commands import servo_cmd
-from server.config import BusSettings, Settings
-from server.robot import ax_protocol as ax
-from server.robot.bus_emulator import BusEmulator
-from server.robot.dynamixel import AX12Port
+from server.cli.main import main
+from server.cli import servo as servo_cmd
+from server.config.settings import BusSettings, Settings
+from server.robot.ax12 import protocol as ax
+from server.robot.ax12.emulator import BusEmulator
+from server.robot.ax12.bus import AX12Port
 
 
 @pytest.fixture
@@ -94,7 +94,7 @@ def test_calibrate_records_neutral_and_direction(tmp_path):
 
 
 def test_calibration_applies_in_the_driver(tmp_path):
-    from server.robot.dynamixel import AX12Bus
+    from server.robot.ax12.bus import AX12Bus
 
     s = BusSettings(neutral_ticks=(520,) * 18, direction=(-1,) * 18)
     with BusEmulator() as e:
@@ -117,7 +117,7 @@ def test_bench_bus_reports_rates(capsys):
 
 
 def test_emulate_prints_its_device_and_serves_it():
-    p = subprocess.Popen([sys.executable, "-m", "server.cli", "servo", "emulate", "--ids", "1-3", "--seconds", "20"],
+    p = subprocess.Popen([sys.executable, "-m", "server.cli.main", "servo", "emulate", "--ids", "1-3", "--seconds", "20"],
                          stdout=subprocess.PIPE, text=True)
     try:
         dev = p.stdout.readline().strip()

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from control.gait.kinematics import RAD_PER_TICK
-from server.config import BusSettings, Settings
-from server.robot.dynamixel import AX12Bus
+from server.config.settings import BusSettings, Settings
+from server.robot.ax12.bus import AX12Bus
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.realtime import LockedSimBus, RealtimeSim, SimServoBackend, sim_bus_emulator
 from server.robot.sim.simulator import SimRobot
@@ -124,7 +124,7 @@ class SimBusProcess:
 
     def __init__(self, *args: str, start_timeout: float = 90.0):
         env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-m", "server.cli", "sim", "bus", *args], cwd=ROOT, env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "server.cli.main", "sim", "bus", *args], cwd=ROOT, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.device = self._line(start_timeout)
         if not self.device.startswith("/dev/"):

@@ -1,0 +1,409 @@
+"""One settings model holding every tunable of hexroad, with its default from the seed.
+
+Each field carries its unit and, where one applies, the seed's equation or section in its
+description; ``hexroad config table`` prints them as the reference table of docs/parameters.md.
+
+Sources, highest priority first: keyword arguments, environment variables
+(``HEXROAD_<SECTION>__<FIELD>``, e.g. ``HEXROAD_TACTILE__KP=0.4``), a TOML file
+(``Settings.load(path)`` or ``HEXROAD_CONFIG=path``), then the defaults below.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class ServoSettings(_Section):
+    """AX-12A servo model (anchors.md §3.2); used by the simulator and the hardware driver."""
+
+    stall_torque_nm: float = Field(1.5, gt=0, description="Stall torque at 12 V [N·m] (AX-12A e-manual)")
+    no_load_speed_rpm: float = Field(59.0, gt=0, description="No-load speed at 12 V [rpm] (AX-12A e-manual)")
+    ticks: int = Field(1024, description="Position resolution over the range [ticks] (10 bit)")
+    range_deg: float = Field(300.0, description="Position range [deg] (0.29 deg/tick)")
+    center_tick: int = Field(512, description="Tick of the joint's neutral angle [ticks]")
+    compliance_slope_ticks: float = Field(
+        32.0, gt=0, description="Error at which the servo's P controller gives full torque [ticks] (compliance slope, addr 28/29)"
+    )
+    compliance_margin_ticks: float = Field(
+        1.0, ge=0, description="Dead band around the goal with no torque [ticks] (compliance margin, addr 26/27)"
+    )
+    punch_fraction: float = Field(
+        0.02, ge=0, le=1, description="Minimum torque outside the margin, fraction of stall [-] (punch, addr 48)"
+    )
+    damping_nm_s: float = Field(0.02, ge=0, description="Viscous friction of the gearbox [N·m·s/rad] (sim)")
+    armature_kgm2: float = Field(0.0012, ge=0, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)")
+    frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
+
+
+class GaitSettings(_Section):
+    """Adaptive tripod gait (§2.2.2)."""
+
+    body_height_m: float = Field(0.09, gt=0, description="Body height h above the foothold plane [m] (Eq. 2.28)")
+    stance_radius_m: float = Field(
+        0.15, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
+    )
+    lift_height_m: float = Field(0.04, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
+    max_step_m: float = Field(
+        0.04, gt=0, description="Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)"
+    )
+    max_turn_deg: float = Field(12.0, gt=0, description="Largest body yaw per half cycle [deg]")
+    levelling_s: float = Field(0.30, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
+    lift_s: float = Field(0.12, gt=0, description="Duration of the leg lift [s] (phase UP)")
+    forward_s: float = Field(0.20, gt=0, description="Duration of the forward swing [s] (phase F)")
+    down_speed_m_s: float = Field(0.06, gt=0, description="Speed of laying a leg down until contact [m/s] (phase D)")
+    max_down_m: float = Field(0.06, gt=0, description="Deepest a leg reaches below its nominal foothold [m] (phase D)")
+    e_threshold_scale: float = Field(
+        1.0, gt=0, description="Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)"
+    )
+    e_threshold_ticks: float | None = Field(
+        None, description="Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
+    )
+    tick_hz: float = Field(
+        50.0, gt=0, description="Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)"
+    )
+    stand_s: float = Field(1.5, ge=0, description="Standing time before walking, for e_threshold calibration [s]")
+    default_speed_m_s: float = Field(
+        0.03, ge=0, description="Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
+    )
+
+
+class SimSettings(_Section):
+    """MuJoCo simulation of the robot and its world."""
+
+    timestep_s: float = Field(0.002, gt=0, description="Physics time step [s]")
+    seed: int = Field(0, description="Seed of every random draw in the simulator (terrain bumps, noise)")
+    hfield_cell_m: float = Field(0.02, gt=0, description="Terrain height-field resolution [m]")
+    position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
+    shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
+    visual_cell_m: float = Field(
+        0.24, gt=0, description="Cell of the rendered ground height field [m] (colours stay at hfield_cell_m; 0.12 doubles a frame's cost)"
+    )
+
+
+class CameraSettings(_Section):
+    """Front camera (sim and USB)."""
+
+    width: int = Field(320, gt=0, description="Image width [px]")
+    height: int = Field(240, gt=0, description="Image height [px]")
+    fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
+    fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
+    pitch_deg: float = Field(
+        15.0, description="Downward tilt of the optical axis [deg]; the path search (bottom half) then sees 0.35-1.6 m ahead"
+    )
+    mast_m: float = Field(0.2, ge=0, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)")
+    timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
+
+
+class TerrainSettings(_Section):
+    """Gait-phase terrain features and SVM (§2.2.3, §4.2.1)."""
+
+    resample_hz: float = Field(100.0, gt=0, description="Resampling rate of the position errors [Hz] (§2.2.3)")
+    cycles_per_prediction: int = Field(3, ge=1, description="Gait cycles combined for one prediction (§4.2.2)")
+    svm_c: float = Field(10.0, gt=0, description="SVM regularisation C [-]")
+    svm_gamma: str | float = Field(
+        "scale",
+        description="SVM RBF kernel gamma [-]: scale = 1/240 on the standardised features, or a number; a session's few cycles generalise better with ~1e-3 (docs/learning.md)",
+    )
+
+    @field_validator("svm_gamma", mode="before")
+    @classmethod
+    def _gamma(cls, v: Any) -> str | float:
+        if v in ("scale", "auto"):
+            return v
+        try:
+            g = float(v)
+        except (TypeError, ValueError):
+            g = float("nan")
+        if not (g > 0 and math.isfinite(g)):
+            raise ValueError(f"must be 'scale', 'auto' or a number > 0, got {v!r}")
+        return g
+
+
+class TactileSettings(_Section):
+    """Tactile road following (§4.2.2, defaults from §5.2.1)."""
+
+    history: int = Field(10, ge=1, description="History length N [samples] (Eq. 4.3)")
+    eta: float = Field(2.0, gt=0, description="Ageing factor η [-] (Eq. 4.3)")
+    kp: float = Field(
+        0.5, description="Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)"
+    )
+    w_off: float = Field(1.0, ge=0, description="Off-road weight W_off [-] (Eq. 4.4, 4.6)")
+    w_b: float = Field(0.5, ge=0, description="Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)")
+    n_off: int = Field(5, ge=0, description="Off-road count N_off [samples] (Eq. 4.6)")
+    n_b: int = Field(4, ge=0, description="Border count N_b [samples] (Eq. 4.6)")
+    turn_threshold_rad_s: float = Field(
+        0.04, ge=0, description="Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
+    )
+
+
+class VisionSettings(_Section):
+    """Road recognition, path search and steering (§4.3); see perception/vision and control/visual.py."""
+
+    method: str = Field(
+        "intrinsic", pattern="^(intrinsic|colour)$", description="Road recognition: intrinsic image (§4.3.2) or colour (§4.3.1)"
+    )
+    theta_deg: float | None = Field(
+        None, ge=0, le=180, description="Invariant angle θ [deg] (Eq. 4.11); None = calibrate by minimum entropy (Alg. 4.2)"
+    )
+    blur_sigma_px: float = Field(1.0, ge=0, description="Gaussian blur σ_GB [px] (Alg. 4.3 line 2); 0 = no blur")
+    blur_ksize_px: int = Field(5, ge=0, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)")
+    threshold: str = Field(
+        "roi",
+        pattern="^(roi|fixed)$",
+        description="Threshold of the equalised invariant: roi = band of the bottom-centre region (hexroad), fixed = τ (Alg. 4.3 line 5)",
+    )
+    tau: float = Field(128.0, ge=0, le=255, description="Fixed threshold τ on the equalised invariant [0..255] (Alg. 4.3 line 5)")
+    tau_invert: bool = Field(False, description="Fixed τ: road is the bright side (> τ) instead of the dark side (Fig. 4.2e)")
+    roi_width_frac: float = Field(
+        1 / 3, gt=0, le=1, description="Bottom-centre region width, fraction of the image width [-] (§4.3.1)"
+    )
+    roi_height_frac: float = Field(
+        1 / 6, gt=0, le=1, description="Bottom-centre region height, fraction of the image height [-] (§4.3.1)"
+    )
+    roi_outside: float = Field(
+        0.05,
+        gt=0,
+        le=1,
+        description="Adaptive threshold: road = |I - μ| <= σ/√p of the bottom-centre region's invariant; by Chebyshev at most p of the road lies outside [-]",
+    )
+    open_px: int = Field(5, ge=0, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none")
+    connected_to_roi: bool = Field(
+        True, description="Redraw only the contours reaching the bottom-centre region (Alg. 4.3 lines 7-8); False = all contours"
+    )
+    colour_threshold: float = Field(
+        12.0, gt=0, description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)"
+    )
+    colour_refresh_frames: int = Field(
+        10, ge=1, description="Autonomous colour learning: reset and relearn every N frames [frames] (§4.3.1)"
+    )
+    eps_max_px: int = Field(5, ge=1, description="Largest noise gap inside a row ε_max [px] (Alg. 4.4)")
+    delta_max_rows: int = Field(5, ge=1, description="Rows without a path that end the search δ_max [rows] (Alg. 4.4)")
+    w_min_px: int = Field(20, ge=0, description="Narrowest traversable path w_min [px] (Alg. 4.4)")
+    search_mode: str = Field(
+        "road",
+        pattern="^(road|off_road|left_border|right_border)$",
+        description="Path search mode (§4.3.3): road, off_road, left_border, right_border",
+    )
+    c_omega_rad_s: float = Field(
+        0.5, description="Steering gain c_ω: turn rate for a path at the image edge [rad/s] (Alg. 4.4 line 50, normalised offset)"
+    )
+    c_v_m_s: float = Field(
+        0.045, ge=0, description="Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
+    )
+
+
+class QualitySettings(_Section):
+    """Image quality (§4.4.1, Eq. 4.14-4.17); the switch thresholds are FusionSettings.quality_low/high."""
+
+    model_file: str | None = Field(
+        None,
+        description="JSON with the fitted Gaussians mu_b, sigma_b, mu_c, sigma_c [0..255]; None = shipped server/models/image_quality.json (Eq. 4.17)",
+    )
+    min_sigma: float = Field(
+        1.0, gt=0, description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)"
+    )
+
+
+class FusionSettings(_Section):
+    """Switching between the visual and tactile controllers (§4.4.2-4.4.3); see control/fusion.py."""
+
+    quality_low: float = Field(
+        0.3, ge=0, le=1, description="Image quality below which vision is disabled [-] (Eq. 4.17, §4.4.1 hysteresis low)"
+    )
+    quality_high: float = Field(
+        0.5, ge=0, le=1, description="Image quality above which vision may steer again, with terrain On [-] (§4.4.1, 4.4.3)"
+    )
+    variance_threshold: float = Field(
+        0.3, ge=0, description="σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)"
+    )
+    changes_threshold: int = Field(
+        4, ge=1, description="Terrain changes n_CH in the history must be below this [changes] (§4.4.2)"
+    )
+    action_threshold: float = Field(
+        0.15, ge=0, description="Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)"
+    )
+    confirm_cycles: int = Field(
+        2, ge=1, description="Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)"
+    )
+
+
+class LearningSettings(_Section):
+    """The learning wizard (§4.4.4); see control/learning.py and server/learning/session.py."""
+
+    cycles_per_terrain: int = Field(
+        30, ge=5, description="Straight gait cycles recorded per terrain and round (§4.4.4: \"the specified number of steps\"); >= 5 to train"
+    )
+    drive: str = Field(
+        "semi-autonomous",
+        pattern="^(semi-autonomous|manual)$",
+        description="Who walks the robot while it learns: semi-autonomous (visual following, §4.3.3) or manual (teleop)",
+    )
+    out_root: str = Field("learning", description="Directory under which each session gets <world>-<UTC time>/")
+
+
+class BusSettings(_Section):
+    """Dynamixel AX-12A bus on Protocol 1.0 (the real robot)."""
+
+    port: str | None = Field(None, description="Serial device of the servo bus; None = the simulator")
+    baud: int = Field(1_000_000, gt=0, description="Bus baud rate [bit/s]")
+    servo_ids: tuple[int, ...] = Field(
+        (1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12),
+        min_length=18, max_length=18,
+        description="Servo ID of each joint in gait order LF, LM, LR, RF, RM, RR x coxa, femur, tibia [-] (standard PhantomX IDs)",
+    )
+    timeout_s: float = Field(
+        0.006, gt=0, description="Wait for a status packet beyond its wire time [s] (a missing servo costs this x (1 + retries))"
+    )
+    retries: int = Field(2, ge=0, le=10, description="Repeats of a read after no answer or a corrupt status packet [-]")
+    return_delay_us: int = Field(
+        0, ge=0, le=508, description="Return Delay Time written to each servo (addr 5, 2 µs units; factory 500) [µs]"
+    )
+    status_return_level: int = Field(
+        1, ge=0, le=2, description="Status Return Level written to each servo (addr 16): 1 = answer only PING and READ [-]"
+    )
+    configure_servos: bool = Field(
+        True, description="At start, write return delay and status return level to the servos whose EEPROM differs"
+    )
+    latency_timer_ms: int = Field(
+        1, ge=0, description="FTDI latency timer expected in /sys/bus/usb-serial/devices/<tty>/latency_timer [ms]; more is warned about"
+    )
+    status_every: int = Field(
+        10, ge=1, description="Every n-th read also reads voltage and temperature of one servo, round robin [reads]"
+    )
+    fault_after_misses: int = Field(
+        2, ge=1, description="Unanswered reads in a row (each after its retries) before a servo is faulted [-]"
+    )
+    probe_interval_s: float = Field(
+        1.0, gt=0, description="A faulted, silent servo is asked again only this often, without retries [s]"
+    )
+    torque_off_legs: int = Field(
+        2, ge=1, le=6, description="Legs with a faulted servo at which the safe action is torque off instead of stand [legs]"
+    )
+    neutral_ticks: tuple[int, ...] = Field(
+        (512,) * 18, min_length=18, max_length=18,
+        description="Raw servo tick at each joint's neutral angle, gait joint order [ticks] (hexroad servo calibrate)",
+    )
+    direction: tuple[int, ...] = Field(
+        (1,) * 18, min_length=18, max_length=18,
+        description="+1 or -1 per joint: sign from gait ticks to servo ticks, gait joint order [-] (hexroad servo calibrate)",
+    )
+
+
+class ServiceSettings(_Section):
+    """The running service (REST, dashboard, telemetry)."""
+
+    host: str = Field("127.0.0.1", description="Address every server binds to")
+    port: int = Field(8000, ge=0, le=65535, description="REST port")
+    dashboard_port: int = Field(8080, ge=0, le=65535, description="viser dashboard port")
+    rerun_port: int = Field(9876, ge=0, le=65535, description="rerun gRPC port (web viewer on rerun_port + 1)")
+    world: str = Field("park-curved", description="World the simulated robot starts in")
+    deadman_s: float = Field(
+        0.5, gt=0, description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]"
+    )
+    status_hz: float = Field(10.0, gt=0, le=100, description="Rate of the status stream (WebSocket /api/stream, SSE /api/events) [Hz]")
+    dashboard_hz: float = Field(10.0, gt=0, le=60, description="Rate the dashboard reads snapshots and moves the robot [Hz]")
+    dashboard_image_hz: float = Field(10.0, gt=0, le=30, description="Largest rate of camera images sent to the dashboard [Hz]")
+    dashboard_plot_hz: float = Field(2.0, gt=0, le=30, description="Rate of the dashboard's time-series plots [Hz]")
+    plot_window_s: float = Field(60.0, gt=0, description="Time span of the dashboard's time-series plots [s]")
+    jpeg_quality: int = Field(75, ge=10, le=100, description="JPEG quality of camera images sent to viewers [-]")
+    rerun_image_hz: float = Field(5.0, gt=0, le=10, description="Largest rate of images logged to rerun [Hz] (capped at 10)")
+    rerun_scalar_hz: float = Field(10.0, gt=0, le=50, description="Rate of the time series logged to rerun [Hz]")
+    rerun_memory_limit: str = Field(
+        "256MiB", pattern=r"^\d+(\.\d+)?\s*(B|KiB|MiB|GiB|KB|MB|GB|%)$", description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)"
+    )
+    upload_max_bytes: int = Field(50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]")
+
+
+class Settings(BaseSettings):
+    """Every parameter of hexroad, by section."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="HEXROAD_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
+    )
+
+    servo: ServoSettings = ServoSettings()
+    gait: GaitSettings = GaitSettings()
+    sim: SimSettings = SimSettings()
+    camera: CameraSettings = CameraSettings()
+    terrain: TerrainSettings = TerrainSettings()
+    tactile: TactileSettings = TactileSettings()
+    vision: VisionSettings = VisionSettings()
+    quality: QualitySettings = QualitySettings()
+    fusion: FusionSettings = FusionSettings()
+    learning: LearningSettings = LearningSettings()
+    bus: BusSettings = BusSettings()
+    service: ServiceSettings = ServiceSettings()
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        path = settings_cls.model_config.get("toml_file") or os.environ.get("HEXROAD_CONFIG")
+        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
+        if path:
+            sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
+        return tuple(sources)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **overrides: Any) -> "Settings":
+        """Settings from a TOML file (if given), the environment and ``overrides``.
+
+        Raises ConfigError naming the file and the field when the file is malformed.
+        """
+        if path is None:
+            return _validated(lambda: cls(**overrides), "environment")
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as e:
+            raise ConfigError(f"{path}: cannot read settings file: {e.strerror}") from None
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{path}: malformed TOML: {e}") from None
+        del data  # parsed here for the error message; the TOML source below reads it under the environment
+        from_file = type(cls.__name__, (cls,), {"model_config": {**cls.model_config, "toml_file": str(path)}})
+        return _validated(lambda: from_file(**overrides), str(path))
+
+
+class ConfigError(ValueError):
+    """A settings file or value that cannot be used; the message names file and field."""
+
+
+def _validated(make: Any, where: str) -> Settings:
+    try:
+        return make()
+    except ValidationError as e:
+        err = e.errors()[0]
+        field = ".".join(str(p) for p in err["loc"])
+        raise ConfigError(f"{where}: {field}: {err['msg']}") from None
+
+
+def parameter_table() -> str:
+    """The reference table of every parameter (markdown): section, name, default, description."""
+    rows = ["| parameter | default | meaning [unit] (equation) |", "|---|---|---|"]
+    for sname, sfield in Settings.model_fields.items():
+        section = sfield.annotation
+        for fname, f in section.model_fields.items():  # type: ignore[union-attr]
+            default = f.default
+            rows.append(f"| `{sname}.{fname}` | `{default!r}` | {f.description or ''} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,77 @@
+"""The learning wizard run headless in the simulator, in lockstep (`hexroad sim learn`).
+
+What a person does at the dashboard, scripted: for each terrain of the plan and each round, the
+sim's hand places the robot on it (``place``), the wizard walks it (``placed``; semi-autonomous:
+the visual following in the terrain's search mode; manual: straight ahead at the default speed)
+until the round's cycles are recorded, ``more`` for another round, ``next`` after the last; then
+``train``. Deterministic by seed; the result says, round by round, how many recorded cycles the
+simulator's ground truth puts on the terrain named.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from pathlib import Path
+from typing import Sequence
+
+from control.learning import plan_from
+from server.config.settings import Settings
+
+
+def learn_in_sim(
+    world: str | Path,
+    terrains: Sequence[str],
+    out: str | Path,
+    *,
+    cycles: int | None = None,
+    rounds: int = 1,
+    drive: str | None = None,
+    seed: int | None = None,
+    settings: Settings | None = None,
+    round_limit_s: float = 600.0,
+    train_limit_s: float = 600.0,
+) -> dict:
+    """Run a whole wizard session; returns its view with per-round ground truth and timings."""
+    from server.runtime.supervisor import Runtime
+
+    if rounds < 1:
+        raise ValueError(f"rounds: must be >= 1, got {rounds}")
+    settings = (settings or Settings()).model_copy(deep=True)
+    settings.service.deadman_s = float("inf")  # manual drive: one straight command for the session
+    drive = drive or settings.learning.drive
+    plan_from(list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive)  # before the sim starts
+    rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=drive == "semi-autonomous")
+    t0 = time.monotonic()
+    per_round: list[dict] = []
+    try:
+        run = lambda s: asyncio.run(rt.run(seconds=s))  # noqa: E731
+        rt.start_learning(list(terrains), cycles, drive, out)
+        rt.teleop(settings.gait.default_speed_m_s, 0.0)
+        run(0.1)
+        for k, terrain in enumerate(terrains):
+            for r in range(rounds):
+                rt.learning_action("place")
+                rt.learning_action("placed")
+                t_end = rt.clock.now() + round_limit_s
+                while rt.learning.wizard.state.value == "collect":
+                    if rt.clock.now() > t_end:
+                        raise ValueError(f"sim learn: {terrain}: no {rt.learning.plan.cycles} straight cycles in {round_limit_s:.0f} s")
+                    run(2.0)
+                on, n = rt.learning.truth
+                per_round.append({"terrain": terrain, "round": r + 1, "cycles": n, "on_terrain_by_ground_truth": on})
+                rt.learning_action("more" if r < rounds - 1 else "next")
+        rt.learning_action("train")
+        t_end = time.monotonic() + train_limit_s
+        while rt.learning.wizard.state.value == "training" and time.monotonic() < t_end:
+            run(0.5)
+            time.sleep(0.1)
+        run(0.1)
+        view = dict(rt.learning.view())  # the session caches its view: a copy to add to
+        view.update(
+            world=rt.world.name, seed=seed, rounds=per_round, sim_s=round(rt.clock.now(), 1),
+            wall_s=round(time.monotonic() - t0, 1),
+        )
+        return view
+    finally:
+        rt.backend.close()

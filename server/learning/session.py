@@ -1,0 +1,226 @@
+"""The learning wizard in the service (§4.4.4): its recorder, its trainer and, in the simulator, the
+hand that puts the robot on the next terrain.
+
+:class:`LearningSession` wraps the pure :class:`control.learning.LearningWizard` with the files:
+every round of collection is its own crash-safe dataset file (``server.terrain.dataset``), named
+``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory; ``repeat()`` renames the
+round's file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
+Training reads the session's kept rounds (the directory is also an ordinary dataset:
+``hexroad terrain train DIR`` retrains it by hand) and writes ``terrain_model.skops``
+(``terrain_model-<time>.skops`` if the directory has one already) with its 2-fold report beside it.
+
+Every method is thread-safe: REST and dashboard requests come from their threads, cycles from
+the gait loop, training runs in a thread of its own.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from perception.records import GaitCycle
+from control.learning import LearningError, LearningPlan, LearningState, LearningWizard, search_mode_for
+from perception.terrain.classes import ClassMap
+from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
+from server.config.settings import Settings
+from server.terrain.dataset import DatasetWriter, _fsync_dir
+from server.terrain.training import save_result, train_dataset
+
+MODEL_NAME = "terrain_model.skops"
+#: The user's steps (REST ``POST /api/learning/{action}``, the dashboard's buttons).
+LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "more", "next", "train", "cancel")
+DISCARDED_SUFFIX = ".discarded"
+
+
+class LearningSession:
+    """One run of the wizard: plan, directory, the round being written, the training result."""
+
+    def __init__(self, plan: LearningPlan, out_dir: str | Path, *, world: str, class_map: ClassMap | None = None) -> None:
+        self.class_map = class_map or ClassMap()
+        #: the path-search mode (Alg. 4.4) that keeps the robot on each terrain (semi-autonomous
+        #: drive); every label must map to a generic class (Table 5.1)
+        self.search_modes = {t: search_mode_for(t, self.class_map) for t in plan.terrains}
+        if plan.cycles < MIN_CYCLES_PER_CLASS:
+            raise LearningError(f"cycles: at least {MIN_CYCLES_PER_CLASS} per terrain are needed to train, got {plan.cycles}")
+        self.out_dir = Path(out_dir)
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise LearningError(f"out: cannot create {self.out_dir}: {e.strerror}") from None
+        if not os.access(self.out_dir, os.W_OK):
+            raise LearningError(f"out: {self.out_dir} is not writable")
+        self.plan = plan
+        self.world = world
+        self.wizard = LearningWizard(plan)
+        self.stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        self.model_path = self.out_dir / MODEL_NAME
+        if self.model_path.exists():  # a directory used before: its model is not overwritten
+            self.model_path = self.out_dir / f"{Path(MODEL_NAME).stem}-{self.stamp}.skops"
+        self.files: list[str] = []
+        self.result: dict[str, Any] = {}
+        self._writer: DatasetWriter | None = None
+        self.truth = [0, 0]  # this round: cycles on the named terrain by ground truth, cycles with truth
+        self._round_path: Path | None = None
+        self._lock = threading.RLock()  # the wizard's state
+        self._io = threading.Lock()  # the round's file
+        self._view_key: tuple = ()
+        self._view: dict = {}
+
+    # -- the user's steps (any thread) -------------------------------------------------------------
+    def placed(self) -> None:
+        with self._lock:
+            if self.wizard.state is not LearningState.PLACE:
+                self.wizard.placed()  # raises, naming the state
+            # the round's file first: if it cannot be made the wizard stays in place, robot standing
+            session = f"learn-{self.stamp}-r{self.wizard.round + 1:02d}-{self.wizard.terrain}"
+            try:
+                writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+            except OSError as e:
+                raise LearningError(f"out: cannot create the round's file in {self.out_dir}: {e}") from None
+            self.wizard.placed()
+            self._writer = writer
+            self.truth = [0, 0]
+            self._round_path = writer.path
+            self.files.append(str(writer.path))
+
+    def repeat(self) -> None:
+        with self._lock:
+            if self.wizard.state is not LearningState.ASK:
+                self.wizard.repeat()  # raises, naming the state
+            path = self._round_path
+            if path is not None and path.exists():  # set aside first: a failed rename changes nothing
+                aside = path.with_name(path.name + DISCARDED_SUFFIX)
+                try:
+                    os.replace(path, aside)
+                except OSError as e:
+                    raise LearningError(f"repeat: cannot set {path} aside: {e}") from None
+                _fsync_dir(self.out_dir)
+                self.files[self.files.index(str(path))] = str(aside)
+            self.wizard.repeat()
+            self._round_path = None
+
+    def more(self) -> None:
+        with self._lock:
+            self.wizard.more()
+            self._round_path = None
+
+    def next(self) -> None:
+        with self._lock:
+            self.wizard.next()
+            self._round_path = None
+
+    def cancel(self) -> None:
+        with self._lock:
+            self.wizard.cancel()
+            self._close_writer()
+
+    def start_training(self) -> None:
+        with self._lock:
+            self.wizard.train()
+
+    # -- the gait loop -----------------------------------------------------------------------------
+    @property
+    def walking(self) -> bool:
+        with self._lock:
+            return self.wizard.walking
+
+    def record(self, cycle: GaitCycle, meta: dict | None = None) -> bool:
+        """Write one straight cycle of the terrain being collected; False when not collecting."""
+        with self._lock:
+            if not self.wizard.walking or self._writer is None:
+                return False
+            writer, label = self._writer, self.wizard.terrain
+        with self._io:  # the fsync'ed write holds only the file's lock: view() never waits on a disk
+            if writer.closed:  # closed by a cancel in between: nothing to write to
+                return False
+            writer.write(cycle, label, meta=meta)
+        with self._lock:
+            if writer is not self._writer or not self.wizard.walking:
+                return True  # cancelled meanwhile: the line is written, the wizard has moved on
+            truth = (meta or {}).get("true_sub_terrain")
+            if truth is not None:  # the simulator knows: how many cycles were on the terrain named
+                self.truth[0] += truth == self.wizard.terrain
+                self.truth[1] += 1
+            self.wizard.recorded()
+            if not self.wizard.walking and self.truth[1]:
+                self.wizard.message += f" (sim ground truth: {self.truth[0]} of {self.truth[1]} cycles on {self.wizard.terrain})"
+            if not self.wizard.walking:
+                self._close_writer()
+            return True
+
+    # -- training (its own thread) -----------------------------------------------------------------
+    def train_blocking(self, settings: Settings) -> TerrainModel | None:
+        """Fit and save the model from every kept round; the wizard ends done or failed (data kept)."""
+        try:
+            kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
+            res = train_dataset(
+                kept, settings, class_map=self.class_map, cv=2,
+                metadata={"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}},
+            )
+            save_result(res, self.model_path)
+        except Exception as e:  # noqa: BLE001 — whatever fails, the wizard must not stay in training
+            with self._lock:
+                self.wizard.trained(False, f"training failed: {e}")
+                self.result = {"error": f"{type(e).__name__}: {e}"}
+            return None
+        acc = res.report.accuracy if res.report else float("nan")
+        with self._lock:
+            self.result = {"model": str(self.model_path), "n_cycles": res.n_cycles, "cv_accuracy": acc, **res.files}
+            self.wizard.trained(True, f"model {self.model_path.name}: 2-fold CV {acc:.1%} on {res.n_cycles} cycles; loaded")
+        return res.model
+
+    def view(self) -> dict:
+        """The session for telemetry (the runtime publishes it every gait tick: rebuilt on change only;
+        shared, do not modify)."""
+        w = self.wizard
+        with self._lock:
+            key = (w.state, w.round, w.in_round, w.message, tuple(self.truth), len(self.files), len(self.result))
+            if key != self._view_key:
+                self._view_key = key
+                self._view = {**w.to_dict(), "round_truth": list(self.truth), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+            return self._view
+
+    def _close_writer(self) -> None:
+        if self._writer is not None:
+            with self._io:
+                self._writer.close()
+            self._writer = None
+
+
+def world_terrains(world: Any) -> dict[str, str]:
+    """What a simulated world offers to learn, in walking order: sub-terrain (Table 5.1 naming) ->
+    the ``terrain_collect`` station where it is walked (road, verges, both borders)."""
+    road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
+    table = {road: "road", left: "left", f"{left}-{road}": "left_off", f"{road}-{right}": "right_off"}
+    table.setdefault(right, "right")
+    order = [road, left, right, f"{left}-{road}", f"{road}-{right}"]
+    return {t: table[t] for t in dict.fromkeys(order)}
+
+
+def station_for(world: Any, label: str) -> str:
+    """The terrain_collect station on which a simulated world offers ``label`` (ValueError if none)."""
+    table = world_terrains(world)
+    if label not in table:
+        offered = ", ".join(sorted(table))
+        raise LearningError(f"place: {label!r} is not walked in world {world.name} (it offers {offered})")
+    return table[label]
+
+
+def pose_for(world: Any, label: str, cycles: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A pose (x, y, heading_deg) in a simulated world from which ``cycles`` straight cycles walk on ``label``."""
+    from server.terrain.collect import draw_station, station_pose
+
+    st = draw_station(world, station_for(world, label), rng, walk_m=0.12 * cycles + 0.3)
+    return station_pose(world, st)
+
+
+def default_out_dir(root: str | Path, world: str) -> Path:
+    return Path(root) / f"{world}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
+
+
+__all__ = ["LEARNING_ACTIONS", "LearningSession", "world_terrains", "LearningState", "pose_for", "station_for", "default_out_dir"]

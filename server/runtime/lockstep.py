@@ -1,0 +1,149 @@
+"""Drive the gait on the simulated robot in lockstep: faster than real time, deterministic by seed.
+
+One tick: send the gait's goals in one sync write, advance the physics by one gait period, read
+the servos the gait asked for, step the gait. Ground truth is taken every tick and summarised per
+gait cycle (majority class over the cycle, Eq. 4.1).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from perception.records import GaitCycle
+from control.gait.tripod import GaitOutput, GaitParams, TripodGait
+from server.config.settings import Settings
+from server.robot.servo_map import SERVO_IDS
+from server.robot.sim.bus import SimServoBus
+from server.robot.sim.simulator import GroundTruth, SimRobot
+
+
+def gait_params(s: Settings) -> GaitParams:
+    """The gait's parameters from the settings."""
+    g = s.gait
+    return GaitParams(
+        body_height_m=g.body_height_m,
+        stance_radius_m=g.stance_radius_m,
+        lift_height_m=g.lift_height_m,
+        max_step_m=g.max_step_m,
+        max_turn_deg=g.max_turn_deg,
+        levelling_s=g.levelling_s,
+        lift_s=g.lift_s,
+        forward_s=g.forward_s,
+        down_speed_m_s=g.down_speed_m_s,
+        max_down_m=g.max_down_m,
+        e_threshold_scale=g.e_threshold_scale,
+        e_threshold_ticks=g.e_threshold_ticks,
+        tick_hz=g.tick_hz,
+        stand_s=g.stand_s,
+    )
+
+
+def summarise_truth(ticks: list[GroundTruth]) -> tuple[str, str, bool]:
+    """A cycle's ground truth from its ticks: majority class (Eq. 4.1), majority sub-terrain, and
+    whether every foot was on the road at every tick."""
+    cls = Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
+    sub = Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
+    return cls, sub, all(bool(g.on_road.all()) for g in ticks)
+
+
+@dataclass
+class CycleTruth:
+    """Ground truth of one gait cycle, summarised over its ticks."""
+
+    index: int
+    t_start: float
+    t_end: float
+    terrain_class: str  # majority over the ticks (Eq. 4.1)
+    sub_terrain: str  # majority label, e.g. "asphalt-grass"
+    all_on_road: bool  # every foot on the road at every tick of the cycle
+    pose: tuple[float, float, float]  # at the end
+    lateral_m: float
+    heading_error_deg: float
+
+    def as_dict(self) -> dict:
+        return {
+            "index": self.index,
+            "t_start": round(self.t_start, 3),
+            "t_end": round(self.t_end, 3),
+            "true_class": self.terrain_class,
+            "sub_terrain": self.sub_terrain,
+            "all_on_road": self.all_on_road,
+            "x": round(self.pose[0], 4),
+            "y": round(self.pose[1], 4),
+            "heading_deg": round(float(np.rad2deg(self.pose[2])), 2),
+            "lateral_m": round(self.lateral_m, 4),
+            "heading_error_deg": round(self.heading_error_deg, 2),
+        }
+
+
+@dataclass
+class LockstepWalker:
+    """The gait driving a SimRobot through its servo bus, one tick at a time."""
+
+    robot: SimRobot
+    settings: Settings
+    gait: TripodGait = field(init=False)
+    bus: SimServoBus = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.gait = TripodGait(gait_params(self.settings))
+        self.bus = SimServoBus(self.robot)
+        self.dt = 1.0 / self.settings.gait.tick_hz
+        self._ticks: list[GroundTruth] = []
+        self.truths: list[CycleTruth] = []
+        self.cycles: list[GaitCycle] = []
+        self.max_roll = 0.0
+        self.max_pitch = 0.0
+        self.wall_s = 0.0
+
+    def tick(self) -> GaitOutput:
+        """One gait tick; returns what the gait produced (a finished cycle gets its ground truth)."""
+        t0 = time.perf_counter()
+        goals = self.gait.goals
+        self.bus.sync_write_goals({SERVO_IDS[j]: int(round(g)) for j, g in enumerate(goals)})
+        self.robot.advance(self.dt)
+        need = self.gait.reads_needed()
+        readings = self.bus.read_present([SERVO_IDS[j] for j in need])
+        present = {j: float(readings[SERVO_IDS[j]].position) for j in need}
+        out = self.gait.step(self.robot.time, present)
+        gt = self.robot.ground_truth()
+        if out.sample is not None:
+            self._ticks.append(gt)
+            self.max_roll = max(self.max_roll, abs(gt.roll))
+            self.max_pitch = max(self.max_pitch, abs(gt.pitch))
+        if out.cycle is not None:
+            self.cycles.append(out.cycle)
+            self.truths.append(self._summarise(out.cycle))
+            out.cycle.meta.update(self.truths[-1].as_dict())
+        self.wall_s += time.perf_counter() - t0
+        return out
+
+    def _summarise(self, cycle: GaitCycle) -> CycleTruth:
+        ticks = self._ticks
+        self._ticks = []
+        cls, sub, all_on = summarise_truth(ticks)
+        last = ticks[-1]
+        return CycleTruth(
+            index=cycle.index,
+            t_start=cycle.t_start,
+            t_end=cycle.t_end,
+            terrain_class=cls,
+            sub_terrain=sub,
+            all_on_road=all_on,
+            pose=last.pose,
+            lateral_m=last.lateral_m,
+            heading_error_deg=float(np.rad2deg(last.heading_error)),
+        )
+
+    def run(self, seconds: float, on_tick: Callable[[GaitOutput], None] | None = None) -> None:
+        """Tick until the simulated clock has advanced by ``seconds``."""
+        end = self.robot.time + seconds
+        while self.robot.time < end - 1e-9:
+            out = self.tick()
+            if on_tick:
+                on_tick(out)

@@ -1,0 +1,92 @@
+"""Train a terrain model from a gait-cycle dataset on disk, with its k-fold report (§5.2, Table 5.1).
+
+One recipe for ``hexroad terrain train`` and the learning wizard: features of every complete
+record, a stratified k-fold cross-validation (the seed: two-fold), then the model on all cycles,
+saved with skops and the report beside it (``MODEL.cv.txt``, ``MODEL.cv.png``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from perception.terrain.classes import ClassMap
+from perception.terrain.classifier import TerrainModel, TrainingError, cross_validate, train
+from perception.terrain.report import ClassificationReport, confusion_png
+from server.config.settings import Settings
+from server.terrain.dataset import load_features, save_model
+
+
+@dataclass
+class TrainResult:
+    model: TerrainModel
+    report: ClassificationReport | None
+    n_cycles: int
+    skipped: list[str] = field(default_factory=list)
+    files: dict[str, str] = field(default_factory=dict)  # what was written: model, report_text, png
+    x: Any = None  # the training features (n, 240)
+
+
+def train_dataset(
+    dataset: str | Path | Iterable[str | Path],
+    settings: Settings,
+    *,
+    class_map: ClassMap | None = None,
+    cv: int = 2,
+    seed: int = 0,
+    metadata: dict[str, Any] | None = None,
+    on_skipped: Callable[[str], None] | None = None,
+) -> TrainResult:
+    """Fit the model (and a ``cv``-fold report unless ``cv`` = 0); ValueError names the dataset and problem.
+
+    ``on_skipped`` hears of each record the reader skipped (a truncated last line) before fitting,
+    so the warning is not lost when fitting then fails."""
+    ts = settings.terrain
+    class_map = class_map or ClassMap()
+    if cv and cv < 2:
+        raise ValueError("cv: must be 0 (none) or >= 2 folds")
+    x, labels, ds = load_features(dataset, ts.resample_hz)
+    skipped = [str(s) for s in ds.skipped]
+    for s in skipped:
+        if on_skipped is not None:
+            on_skipped(s)
+    report = None
+    try:
+        if cv:
+            report = cross_validate(x, labels, folds=cv, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, seed=seed)
+        meta = {
+            "dataset": str(dataset),
+            "files": [str(f) for f in ds.files],
+            "worlds": sorted({r.world for r in ds.records}),
+            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "resample_hz": ts.resample_hz,
+            "cv_folds": cv,
+            "cv_accuracy": report.accuracy if report else None,
+            "cv_sub_accuracy": report.sub_accuracy if report else None,
+            "skipped_records": len(skipped),
+            **(metadata or {}),
+        }
+        model = train(x, labels, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, metadata=meta)
+    except TrainingError as e:
+        hint = ""
+        if "too few cycles" in str(e):
+            few = [lab for lab in sorted(set(labels)) if labels.count(lab) < 5]
+            hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
+        raise ValueError(f"{dataset}: {e}{hint}") from None
+    return TrainResult(model, report, int(x.shape[0]), skipped, x=x)
+
+
+def save_result(result: TrainResult, out: str | Path, png: str | Path | None = None) -> TrainResult:
+    """Write the model to ``out`` and the report beside it; fills ``result.files``."""
+    out = Path(out)
+    save_model(result.model, out)
+    result.files["model"] = str(out)
+    if result.report is not None:
+        txt = out.with_name(out.name + ".cv.txt")
+        png = Path(png) if png else out.with_name(out.name + ".cv.png")
+        txt.write_text(result.report.to_text())
+        png.write_bytes(confusion_png(result.report))
+        result.files.update({"report_text": str(txt), "png": str(png)})
+    return result

@@ -1,0 +1,158 @@
+"""The vision of the service, built from the settings: quality model file, θ, detector, path, steering.
+
+``Vision`` glues the pure functions of ``perception.vision`` and ``control.visual`` with
+``VisionSettings`` / ``QualitySettings``; the runtime and ``hexroad detect`` use it. Frames are RGB.
+The quality Gaussians ship fitted in ``server/models/image_quality.json`` (see docs/vision.md for
+how they were fitted); ``QualitySettings.model_file`` points elsewhere.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from control.visual import steering
+from perception.vision.colour import learn_bottom_centre, colour_mask
+from perception.vision.image import ImageError, check_rgb
+from perception.vision.intrinsic import calibrate_theta
+from perception.vision.path import Path as RoadPath, find_path
+from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
+from perception.vision.quality import QualityModel
+from server.resources import MODELS_DIR
+
+QUALITY_MODEL = MODELS_DIR / "image_quality.json"
+#: Astride a border the road's reference region is a narrow strip at the road's side of the image
+#: (its middle at this fraction of the width from that side; Vision.walk_on).
+BORDER_ROI_CENTRE = 0.1
+BORDER_ROI_WIDTH = 1 / 6
+BORDER_ROI_OUTSIDE = 0.25
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be used; the message names the file and the problem."""
+
+
+def load_quality_model(path: str | Path | None = None) -> QualityModel:
+    """The quality Gaussians from ``path`` (None = the shipped default)."""
+    p = Path(path) if path else QUALITY_MODEL
+    try:
+        data = json.loads(p.read_text())
+    except OSError as e:
+        raise ModelFileError(f"{p}: cannot read quality model: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise ModelFileError(f"{p}: malformed JSON: {e}") from None
+    try:
+        return QualityModel(*(float(data[k]) for k in ("mu_b", "sigma_b", "mu_c", "sigma_c")))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ModelFileError(f"{p}: quality model needs numbers mu_b, sigma_b, mu_c, sigma_c ({e})") from None
+
+
+def save_quality_model(model: QualityModel, path: str | Path, **provenance: object) -> None:
+    data = {"mu_b": model.mu_b, "sigma_b": model.sigma_b, "mu_c": model.mu_c, "sigma_c": model.sigma_c}
+    data.update(provenance)
+    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+
+
+@dataclass(frozen=True)
+class VisionResult:
+    """One frame through the vision: mask (uint8 0/1), path, steering, quality, θ used."""
+
+    mask: np.ndarray
+    path: RoadPath
+    omega: float
+    v: float
+    quality: float
+    theta_deg: float | None
+    method: str
+
+
+class Vision:
+    """Road recognition + path search + steering + quality, parametrised by the settings."""
+
+    def __init__(self, vision, quality, theta_deg: float | None = None):
+        self.s = vision
+        self.quality_model = load_quality_model(quality.model_file)
+        self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
+        self._detector: IntrinsicDetector | None = None
+        #: path-search mode and reference-region centre while the learning wizard walks a terrain
+        self.search_mode: str | None = None
+        self.roi_centre = 0.5
+        self._walk_mode: str | None = None
+
+    def calibrate(self, images: Sequence[np.ndarray]) -> float:
+        """θ by minimum entropy over ``images`` (Alg. 4.2); kept for the following frames."""
+        self.theta_deg, _ = calibrate_theta(list(images))
+        self._detector = None
+        return self.theta_deg
+
+    def intrinsic_params(self, **over) -> IntrinsicParams:
+        s = self.s
+        kw = dict(
+            theta_deg=self.theta_deg, blur_sigma=s.blur_sigma_px, blur_ksize=s.blur_ksize_px, threshold=s.threshold,
+            tau=s.tau, invert=s.tau_invert, roi_width=s.roi_width_frac, roi_height=s.roi_height_frac,
+            roi_outside=s.roi_outside, open_px=s.open_px, connected_to_roi=s.connected_to_roi,
+        )
+        kw.update(over)
+        return IntrinsicParams(**kw)
+
+    def walk_on(self, mode: str | None) -> None:
+        """Follow the terrain the learning wizard walks (§4.4.4 with the modes of §4.3.3); None: the road.
+
+        The adaptive threshold takes the road's invariant from the region in front of the robot,
+        which astride a border is half verge. There the reference is a strip at the road's side of
+        the image (``BORDER_ROI_*``: 1/6 of the width, its middle 0.1 of the width from that side)
+        and the band is narrower (p_out = 0.25, k = 2): with the road's default band the brown
+        dirt of park-straight fell inside the asphalt's band and the whole ground was "road".
+        Measured with that: 70 of 72 recorded cycles on the sub-terrain being learnt (docs/learning.md).
+        On a verge (Off) the region in front *is* the verge, so the mask is the verge and the plain
+        road search follows it; the seed's inverted ``off_road`` search is for a mask of the road
+        (fixed τ, colour), where it is kept.
+        """
+        if mode == self._walk_mode:
+            return  # called every gait tick: nothing to change
+        self._walk_mode = mode
+        adaptive = self.s.method == "intrinsic" and self.s.threshold == "roi"
+        centre = {"left_border": 1 - BORDER_ROI_CENTRE, "right_border": BORDER_ROI_CENTRE}.get(mode or "", 0.5)
+        self.search_mode = "road" if (mode == "off_road" and adaptive) else mode
+        self.roi_centre = centre  # detector() rebuilds when its region is not this one
+
+    def detector(self) -> IntrinsicDetector:
+        if self.theta_deg is None:
+            raise ValueError("vision: θ is not set; give --theta DEG or calibrate (--theta auto)")
+        centre = self.roi_centre  # set by walk_on from the gait loop, read here in the vision thread
+        det = self._detector
+        if det is None or det.params.roi_centre != centre:
+            over = {} if centre == 0.5 else {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+            det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
+        return det
+
+    def mask(self, rgb: np.ndarray, method: str | None = None) -> np.ndarray:
+        method = method or self.s.method
+        if method == "intrinsic":
+            return self.detector()(rgb)
+        if method == "colour":
+            table = learn_bottom_centre(rgb, self.s.colour_threshold, self.s.roi_width_frac, self.s.roi_height_frac)
+            return colour_mask(rgb, table)
+        raise ValueError(f"vision: method must be 'intrinsic' or 'colour', got {method!r}")
+
+    def path(self, mask: np.ndarray) -> RoadPath:
+        s = self.s
+        return find_path(mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode)
+
+    def process(self, rgb: object, method: str | None = None) -> VisionResult:
+        """Frame -> mask -> path -> (ω, v), and q. A frame that is not an image gives q = 0, ω = v = 0."""
+        method = method or self.s.method
+        try:
+            img = check_rgb(rgb)  # type: ignore[arg-type]
+        except ImageError:
+            empty = np.zeros((2, 2), np.uint8)
+            return VisionResult(empty, find_path(empty, 1, 1, 0), 0.0, 0.0, 0.0, self.theta_deg, method)
+        mask = self.mask(img, method)
+        path = self.path(mask)
+        omega, v = steering(path, self.s.c_omega_rad_s, self.s.c_v_m_s)
+        q = self.quality_model.quality_or_zero(img)
+        return VisionResult(mask, path, omega, v, q, self.theta_deg if method == "intrinsic" else None, method)

@@ -1,0 +1,23 @@
+"""Blind tactile road following in the closed loop (§4.2.2, Fig. 5.4): the robot heads 20° into a
+verge of park-straight, feels the border on the right side, turns away from it, and when it is back
+On, Eq. 4.6/4.8's counter-action realigns it with the road. About 20 s of wall time each."""
+
+import pytest
+
+from server.experiments.follow import follow
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize("heading_deg, border, away", [(20.0, "Off_left", -1), (-20.0, "Off_right", 1)])
+def test_blind_robot_returns_to_the_road_and_realigns(heading_deg, border, away):
+    result, _ = follow("tactile", world="park-straight", seconds=200, start=(0.0, 0.0, heading_deg), seed=7)
+    cycles = result["cycles"]
+    predicted = [c["predicted"] for c in cycles if c["predicted"] not in (None, "On")]
+    assert predicted and predicted[0] == border, predicted[:5]  # the side is felt (Eq. 4.8)
+    errors = [c["heading_error_deg"] for c in cycles]
+    extreme = min(errors) if away < 0 else max(errors)
+    assert away * extreme > 10  # it turned away past the road's direction ...
+    assert abs(result["final_heading_error_deg"]) < 10  # ... and the counter-action brought it back
+    assert result["ended_on_road"]
+    assert result["on_road_fraction"] > 0.7

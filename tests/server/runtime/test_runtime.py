@@ -1,0 +1,82 @@
+"""The runtime in lockstep: commands, stop within one tick, deadman, determinism by seed."""
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from server.config.settings import Settings
+from server.experiments.follow import follow
+from server.runtime.supervisor import Runtime
+
+
+@pytest.fixture
+def rt():
+    r = Runtime.for_sim("park-straight", Settings(), lockstep=True, seed=0, camera=False)
+    yield r
+    r.backend.close()
+
+
+def run(rt, seconds):
+    asyncio.run(rt.run(seconds=seconds))
+
+
+@pytest.mark.parametrize(
+    "call, field",
+    [
+        (lambda r: r.set_mode("dance"), "mode"),
+        (lambda r: r.set_controller("sonar"), "controller"),
+        (lambda r: r.teleop(5.0, 0.0), "speed"),
+        (lambda r: r.teleop(0.01, float("nan")), "turn_rate"),
+        (lambda r: r.teleop("fast", 0.0), "speed"),
+        (lambda r: r.set_params({"tactile": {"kp": "high"}}), "params.tactile.kp"),
+        (lambda r: r.set_params({"tactile": {"nope": 1}}), "params.tactile.nope"),
+        (lambda r: r.set_params({"warp": {}}), "warp"),
+        (lambda r: r.place(500.0, 0.0, 0.0), "off the map"),
+        (lambda r: r.push(720.0), "yaw_deg"),
+        (lambda r: r.inject_fault("rain"), "fault"),
+    ],
+)
+def test_bad_commands_are_refused_naming_the_field_and_change_nothing(rt, call, field):
+    before = rt.get_params()
+    with pytest.raises(ValueError) as e:
+        call(rt)
+    assert field in str(e.value)
+    assert rt.get_params() == before
+    assert not rt._commands
+
+
+def test_stop_halts_the_gait_within_one_tick(rt):
+    rt.set_controller("tactile")
+    rt.start()
+    run(rt, 6.0)
+    assert rt.snapshot().running
+    rt.stop()
+    run(rt, 0.02)  # one gait tick applies the stop
+    goals = rt.gait.goals
+    run(rt, 1.0)
+    snap = rt.snapshot()
+    assert not snap.running and snap.mode == "idle"
+    np.testing.assert_array_equal(rt.gait.goals, goals)
+
+
+def test_teleop_moves_the_robot_and_the_deadman_stops_it(rt):
+    x0 = rt.backend.sim.pose()[0]
+    rt.teleop(0.03, 0.0)
+    run(rt, 0.1)
+    assert rt.snapshot().mode == "teleop" and rt.snapshot().steering == (0.03, 0.0)
+    run(rt, 1.0)  # no new command for longer than the deadman (0.5 s)
+    assert rt.snapshot().steering == (0.0, 0.0)
+    for _ in range(30):  # keep the command alive as a browser would
+        rt.teleop(0.03, 0.0)
+        run(rt, 0.3)
+    assert rt.backend.sim.pose()[0] - x0 > 0.1
+
+
+def test_lockstep_runs_are_deterministic_by_seed():
+    a, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)
+    b, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)
+    c, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=4)
+    strip = lambda r: {k: v for k, v in r.items() if k != "real_time_factor"}  # noqa: E731
+    assert strip(a) == strip(b)
+    assert strip(a)["cycles"] != strip(c)["cycles"]

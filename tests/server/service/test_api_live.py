@@ -1,0 +1,91 @@
+"""`hexroad serve` on the real runtime (simulated robot), from another process: start, status
+changing over time, stop halting the gait, bad input refused while the service keeps running, and
+SIGTERM exiting cleanly with a recording that `rerun rrd verify` accepts."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _req(method: str, url: str, body: dict | None = None) -> tuple[int, dict]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read())
+
+
+def _wait(pred, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.25)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_serve_start_status_stop_bad_input_sigterm(tmp_path):
+    rec = tmp_path / "run.rrd"
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--no-dashboard", "--rerun-port", "0", "--record", str(rec)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rest = None
+    lines = []
+    try:
+        end = time.monotonic() + 180
+        while rest is None and time.monotonic() < end:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+            lines.append(line)
+            m = re.match(r"\s+REST\s+(http://\S+)", line)
+            rest = m.group(1) if m else None
+        assert rest, "".join(lines)
+        code, s0 = _req("GET", f"{rest}/api/status")
+        assert code == 200 and not s0["running"] and s0["true_terrain"] in ("On", None)
+        assert _req("POST", f"{rest}/api/start")[0] == 200
+        _wait(lambda: _req("GET", f"{rest}/api/status")[1]["running"], 30, "running")
+        p0 = _req("GET", f"{rest}/api/status")[1]
+        _wait(lambda: _req("GET", f"{rest}/api/status")[1]["t"] > p0["t"] + 2.0, 60, "time to pass")
+        # bad input: 422 naming the field, service unchanged and still serving
+        code, err = _req("POST", f"{rest}/api/teleop", {"speed": 3.0, "turn_rate": 0.0})
+        assert code == 422 and err["detail"].startswith("speed:")
+        code, err = _req("PUT", f"{rest}/api/mode", {"mode": "warp"})
+        assert code == 422 and err["detail"].startswith("mode:")
+        bad = tmp_path / "corrupt.skops"
+        bad.write_bytes(b"\x00not a model")
+        code, err = _req("POST", f"{rest}/api/terrain-model", {"path": str(bad)})
+        assert code == 422 and "corrupt.skops" in err["detail"]
+        assert _req("GET", f"{rest}/api/status")[1]["mode"] == "autonomous"
+        # stop halts the gait: joint goals and pose freeze
+        assert _req("POST", f"{rest}/api/stop")[0] == 200
+        _wait(lambda: not _req("GET", f"{rest}/api/status")[1]["running"], 5, "halted")
+        a = _req("GET", f"{rest}/api/status")[1]
+        time.sleep(1.5)
+        b = _req("GET", f"{rest}/api/status")[1]
+        assert b["t"] > a["t"] and b["gait_cycle"] == a["gait_cycle"] and b["phase"] == a["phase"]
+        assert abs(b["pose"]["x"] - a["pose"]["x"]) < 0.01
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+    assert proc.returncode == 0, out[-2000:]
+    r = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr

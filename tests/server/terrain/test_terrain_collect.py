@@ -1,0 +1,137 @@
+"""`hexroad terrain collect`: stations, label purity, a small dataset walked in the simulator."""
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from perception.terrain.classes import ClassMap
+from server.cli.main import main
+from server.config.settings import Settings
+from server.robot.sim.world import load_world
+from server.terrain.collect import (
+    FRONT_HALF_SPAN_M,
+    MIDDLE_HALF_SPAN_M,
+    STATIONS,
+    Station,
+    _TickRecorder,
+    draw_station,
+    road_point,
+    station_pose,
+)
+from server.terrain.dataset import read_dataset
+
+PARK = ClassMap(road=frozenset({"asphalt"}))
+
+
+def tick(sub, cls, lf, rf):
+    return SimpleNamespace(sub_terrain=sub, terrain_class=cls, foot_terrain=(lf, "x", "x", rf, "x", "x"))
+
+
+def judge(ticks, purity=1.0):
+    r = _TickRecorder()
+    for t in ticks:
+        r.add(t)
+    return r.judge(PARK, purity)
+
+
+def test_pure_cycles_are_kept_with_their_label():
+    assert judge([tick("grass-asphalt", "Off_left", "grass", "asphalt")] * 20) == ("grass-asphalt", "ok")
+    assert judge([tick("asphalt", "On", "asphalt", "asphalt")] * 20) == ("asphalt", "ok")
+
+
+def test_transitional_and_ambiguous_cycles_are_skipped():
+    on = tick("asphalt", "On", "asphalt", "asphalt")
+    border = tick("grass-asphalt", "Off_left", "grass", "asphalt")
+    assert judge([on] * 15 + [border] * 5) == (None, "transitional")
+    assert judge([on] * 19 + [border], purity=0.9) == ("asphalt", "ok")
+    # feet majority says asphalt, but the middle left foot is off: Eq. 4.1 says Off_left
+    assert judge([tick("asphalt", "Off_left", "asphalt", "asphalt")] * 10) == (None, "class disagrees with label")
+    # a border label whose front feet are both on the road: the features would show asphalt
+    assert judge([tick("asphalt-dirt", "Off_right", "asphalt", "asphalt")] * 10) == (
+        None,
+        "front feet not on the labelled terrains",
+    )
+    assert judge([]) == (None, "no ticks")
+
+
+def test_stations_put_the_feet_where_their_name_says():
+    world = load_world("park-straight")
+    rng = np.random.default_rng(0)
+    hw = world.half_width
+    for _ in range(50):
+        road = draw_station(world, "road", rng, 1.0)
+        assert abs(road.lateral_m) + MIDDLE_HALF_SPAN_M < hw
+        left = draw_station(world, "left", rng, 1.0)
+        assert left.lateral_m - MIDDLE_HALF_SPAN_M > hw
+        right = draw_station(world, "right", rng, 1.0)
+        assert right.lateral_m + MIDDLE_HALF_SPAN_M < -hw
+        lo = draw_station(world, "left_off", rng, 1.0)
+        assert lo.lateral_m + FRONT_HALF_SPAN_M > hw > lo.lateral_m - FRONT_HALF_SPAN_M
+        assert 1.0 <= lo.arc_m <= world.length_m - 2.0 and abs(lo.heading_deg) <= 6
+    with pytest.raises(ValueError, match="unknown station"):
+        draw_station(world, "ditch", rng, 1.0)
+
+
+def test_station_pose_follows_a_curved_road():
+    world = load_world("park-curved")
+    for arc in (1.0, 7.5, 15.0):
+        x, y, h = road_point(world, arc)
+        px, py, ph = station_pose(world, Station("left", arc, 0.8, 5.0))
+        lateral, _, heading = world.road_frame(np.array([[px, py]]))
+        assert lateral[0] == pytest.approx(0.8, abs=0.02)
+        assert ph == pytest.approx(np.rad2deg(h) + 5.0)
+
+
+@pytest.mark.slow
+def test_collect_small_dataset_labels_match_ground_truth(tmp_path, capsys):
+    """Two cycles per station on park-straight via the command line (≈ 10-20 s)."""
+    out = tmp_path / "ds"
+    rc = main(
+        ["terrain", "collect", "--world", "park-straight", "--cycles", "10", "--out", str(out), "--seed", "3",
+         "--episode-cycles", "2", "--session", "t", "--json", "--no-progress"]
+    )
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["kept_total"] == 10 and summary["dataset"] == str(out / "t.jsonl")
+    ds = read_dataset(out)
+    assert len(ds.records) == 10 and not ds.skipped
+    expected = {"road": "asphalt", "left": "grass", "right": "dirt", "left_off": "grass-asphalt", "right_off": "asphalt-dirt"}
+    seen = set()
+    for rec in ds.records:
+        m = rec.meta
+        assert rec.world == "park-straight" and rec.speed_m_s > 0
+        assert rec.label == m["sub_terrain"]  # the label is the ground truth
+        assert m["true_class"] == PARK.generic(rec.label)
+        assert rec.label == expected[m["station"]]  # the stations are placed as intended
+        assert rec.features().shape == (240,) and np.isfinite(rec.features()).all()
+        seen.add(m["station"])
+    assert seen == set(STATIONS)
+    # round-robin over the stations; a skipped (transitional) cycle hands its slot to the next one
+    assert sum(summary["kept"].values()) == 10 and set(summary["kept"]) == set(expected.values())
+    # half the episodes alternate turning and straight cycles (§4.2.3); cycles turning above the
+    # threshold are not classified by the runtime, so they are never kept
+    threshold = Settings().tactile.turn_threshold_rad_s
+    after_turn = [rec.meta["after_turn_rad_s"] for rec in ds.records]
+    assert any(a != 0 for a in after_turn) and any(a == 0 for a in after_turn)
+    assert all(abs(rec.turn_rad_s) <= threshold for rec in ds.records)
+    assert summary["skipped"]["turning step"] >= 1
+
+
+@pytest.mark.slow
+def test_collect_warmup_and_straight_only(tmp_path):
+    from server.terrain.collect import collect
+
+    path, stats = collect(load_world("lab"), 4, tmp_path, seed=5, episode_cycles=2, warmup_cycles=1, turn_mix=0.0)
+    ds = read_dataset(path)
+    assert [r.meta["station"] for r in ds.records] == ["road", "road", "left", "left"]
+    assert {r.label for r in ds.records} == {"wood", "pillows"}
+    assert stats.skipped == {"warm-up": 2} and all(r.meta["after_turn_rad_s"] == 0 for r in ds.records)
+
+
+def test_collect_refuses_bad_arguments(tmp_path, capsys):
+    assert main(["terrain", "collect", "--world", "nowhere", "--cycles", "3", "--out", str(tmp_path)]) == 2
+    assert "unknown world 'nowhere'" in capsys.readouterr().err
+    assert main(["terrain", "collect", "--cycles", "0", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert "--cycles must be >= 1" in capsys.readouterr().err
