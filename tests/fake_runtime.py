@@ -1,4 +1,5 @@
-"""A small stand-in for server.runtime.supervisor.Runtime with the same contract, for the service's unit tests.
+"""A small stand-in for server.runtime.supervisor.Runtime with the same contract
+(server/runtime/interface.py RuntimeInterface), for the service's unit tests.
 
 It walks a point robot along its commanded speed and turn rate at the gait rate, makes a synthetic
 camera frame and vision result at the camera rate, keeps a track, honours the deadman, and
@@ -20,7 +21,7 @@ from server.robot.interfaces import Frame
 from server.robot.sim.world import World, load_world
 from server.runtime.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
 
-FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
+from server.robot.interfaces import FAULT_KINDS as FAULTS
 
 
 class FakeRuntime:
@@ -51,6 +52,14 @@ class FakeRuntime:
     @classmethod
     def for_sim(cls, world, settings, *, lockstep=False, seed=None) -> "FakeRuntime":
         return cls(world, settings)
+
+    @property
+    def learning(self) -> None:
+        """The fake has no learning wizard (tests/server/service/test_api_learning.py uses the real runtime)."""
+        return None
+
+    def limits(self) -> tuple[float, float]:
+        return self.settings.gait.params().limits()
 
     # -- commands (thread-safe, non-blocking) ---------------------------------------------
     def start(self) -> None:
@@ -157,17 +166,25 @@ class FakeRuntime:
             self.pose = [float(x), float(y), float(np.deg2rad(heading_deg))]
 
     # -- loops ------------------------------------------------------------------------------
+    def start_learning(self, terrains: list[str], cycles: int | None = None, drive: str | None = None,
+                       out: str | Path | None = None) -> dict:
+        raise ValueError("learning: the fake runtime has no wizard")
+
+    def learning_action(self, action: str) -> dict:
+        raise ValueError("learning: no session; start one with POST /api/learning/start")
+
     def snapshot(self) -> Snapshot:
         return self._snap
 
     def close(self) -> None:
         self._closed.set()
 
-    async def run(self) -> None:
+    async def run(self, seconds: float | None = None) -> None:
         dt = 1.0 / self.settings.gait.tick_hz
         cam_every = max(1, int(round(self.settings.gait.tick_hz / self.settings.camera.fps)))
         next_t = time.perf_counter()
-        while not self._closed.is_set():
+        end = None if seconds is None else self.t + seconds
+        while not self._closed.is_set() and (end is None or self.t < end):
             self.step(dt, camera=self.ticks % cam_every == 0)
             next_t += dt
             await asyncio.sleep(max(0.0, next_t - time.perf_counter()))

@@ -25,6 +25,7 @@ import numpy as np
 
 from control.gait.kinematics import LegGeometry
 from server.learning.session import world_terrains
+from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
 
 log = logging.getLogger(__name__)
@@ -176,7 +177,7 @@ def status_markdown(snap: Snapshot) -> str:
 class Dashboard:
     """A viser server over a runtime; ``start()`` binds and returns the real port."""
 
-    def __init__(self, runtime: Any, *, host: str = "127.0.0.1", port: int = 8080, teleop_url: str | None = None) -> None:
+    def __init__(self, runtime: RuntimeInterface, *, host: str = "127.0.0.1", port: int = 8080, teleop_url: str | None = None) -> None:
         self.rt = runtime
         self.host = host
         self.requested_port = port
@@ -362,7 +363,7 @@ class Dashboard:
             )
 
     # -- commands -----------------------------------------------------------------------------
-    def _build_learning(self, gui: Any, rt: Any) -> None:
+    def _build_learning(self, gui: Any, rt: RuntimeInterface) -> None:
         """The learning wizard (§4.4.4, Fig. 4.6): plan, start, and the user's steps."""
         ls = rt.settings.learning
         with gui.add_folder("Learning", expand_by_default=False):
@@ -499,8 +500,5 @@ class Dashboard:
             self._stop.wait(delay)
 
 
-def _limits(rt: Any) -> tuple[float, float]:
-    from server.service.api import teleop_limits
-
-    lim = teleop_limits(rt.settings)
-    return lim["speed"], lim["turn_rate"]
+def _limits(rt: RuntimeInterface) -> tuple[float, float]:
+    return rt.limits()

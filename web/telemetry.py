@@ -70,7 +70,7 @@ class Telemetry:
 
     def __init__(
         self,
-        runtime: Any,
+        runtime: RuntimeInterface,
         *,
         host: str = "127.0.0.1",
         grpc_port: int | None = 9876,

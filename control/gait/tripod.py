@@ -32,6 +32,7 @@ half cycle (``_fit_command``), so that ``unreachable`` counts only what the grou
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -65,6 +66,11 @@ class GaitParams:
     def half_cycle_s(self) -> float:
         """Nominal duration of a half cycle [s] (laying down from the lift height on flat ground)."""
         return self.levelling_s + self.lift_s + self.forward_s + self.lift_height_m / self.down_speed_m_s
+
+    def limits(self) -> tuple[float, float]:
+        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do."""
+        T = self.half_cycle_s
+        return self.max_step_m / T, math.radians(self.max_turn_deg) / T
 
 
 class Stage(Enum):

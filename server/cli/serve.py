@@ -209,11 +209,11 @@ def _settings_and_runtime(args: argparse.Namespace) -> tuple[Settings, Any]:
     settings = Settings.load(getattr(args, "config", None) or os.environ.get("HEXROAD_CONFIG"))
     port = getattr(args, "serial", None) or settings.bus.port
     if port:  # the real robot (or `hexroad sim bus`): server/robot/hardware.py
-        from server.robot.hardware import runtime_for_serial
+        from server.runtime.supervisor import Runtime
         from server.robot.interfaces import ServoBusError
 
         try:
-            return settings, runtime_for_serial(port, settings, _camera_source(getattr(args, "camera", "auto")))
+            return settings, Runtime.for_serial(port, settings, _camera_source(getattr(args, "camera", "auto")))
         except ServoBusError as e:
             raise OSError(str(e)) from None  # one line for the user, as for any device error
     world = args.world or settings.service.world

@@ -83,6 +83,13 @@ class GaitSettings(_Section):
     )
 
 
+    def params(self) -> Any:
+        """The gait's parameters (control.gait.tripod.GaitParams)."""
+        from control.gait.tripod import GaitParams
+
+        return GaitParams(**{k: getattr(self, k) for k in GaitParams.__dataclass_fields__})
+
+
 class SimSettings(_Section):
     """MuJoCo simulation of the robot and its world."""
 
@@ -150,6 +157,12 @@ class TactileSettings(_Section):
     turn_threshold_rad_s: float = Field(
         0.04, ge=0, description="Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
     )
+
+
+    def params(self) -> Any:
+        from control.tactile import TactileParams
+
+        return TactileParams.from_mapping(self.model_dump())
 
 
 class VisionSettings(_Section):
@@ -241,6 +254,12 @@ class FusionSettings(_Section):
     confirm_cycles: int = Field(
         2, ge=1, description="Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)"
     )
+
+
+    def params(self) -> Any:
+        from control.fusion import FusionParams
+
+        return FusionParams.from_mapping(self.model_dump())
 
 
 class LearningSettings(_Section):

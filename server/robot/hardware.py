@@ -38,7 +38,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from server.config.settings import Settings
 from server.robot.ax12.bus import AX12Bus, BusHealth, ServoFault
-from server.robot.interfaces import Camera, ServoBus, ServoReading
+from server.robot.interfaces import Camera, Frame, ServoBus, ServoReading
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +107,8 @@ class HardwareBackend:
 
     kind = "serial"
     sim = None
+    sim_controls = None
+    steps_physics = False  # the real robot's physics runs by itself
 
     def __init__(self, bus: AX12Bus, camera: Camera | None = None, *, port: str | None = None, sweep: bool = True) -> None:
         self.ax12 = bus
@@ -143,6 +145,20 @@ class HardwareBackend:
         if not h.ok:
             log.warning("servo bus on %s opened with faults: %s", backend.port, "; ".join(backend.faults()))
         return backend
+
+    # -- the Backend protocol (server/robot/interfaces.py) -----------------------------------------
+    def advance_to(self, t: float) -> None:
+        """Nothing to do: real time advances by itself."""
+
+    def grab_frame(self, t: float) -> Frame | None:
+        """The camera's newest frame (None without a camera or before the first)."""
+        return None if self.camera is None else self.camera.latest()
+
+    def ground_truth(self) -> None:
+        return None
+
+    def pose(self) -> None:
+        return None
 
     # -- health ------------------------------------------------------------------------------------
     def health(self) -> str:
@@ -191,29 +207,4 @@ class HardwareBackend:
         self.close()
 
 
-def runtime_for_serial(port: str | None, settings: Settings | None = None, camera: str | int | None = None, *,
-                       terrain_model: str | None = None):
-    """The runtime on the real robot (or ``hexroad sim bus``'s pty): live clock, HardwareBackend.
-
-    What ``Runtime.for_serial`` does (server/runtime/supervisor.py); here until the runtime grows it.
-    Without a camera the tactile controller steers: image quality is 0 for good (§4.4.1), and the
-    fused switch, which starts on the visual controller and hears of image quality only from the
-    vision loop (not run without a camera), would otherwise wait for a frame that never comes.
-    """
-    from server.runtime.clock import LiveClock
-    from server.runtime.supervisor import Runtime, load_terrain_model
-
-    settings = settings or Settings()
-    model = load_terrain_model(terrain_model)
-    backend = HardwareBackend.open(settings, port, camera)
-    try:
-        rt = Runtime(backend, settings, LiveClock(), terrain_model=model)
-        if backend.camera is None:
-            rt.set_controller("tactile")
-        return rt
-    except BaseException:
-        backend.close()
-        raise
-
-
-__all__ = ["GuardedBus", "HardwareBackend", "runtime_for_serial"]
+__all__ = ["GuardedBus", "HardwareBackend"]

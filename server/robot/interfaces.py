@@ -1,17 +1,20 @@
-"""The interfaces the gait and the vision loop drive: a servo bus and a camera.
+"""The interfaces the runtime drives: a servo bus, a camera, and the backend that holds them.
 
-Both backends implement them, the MuJoCo simulator (``server.robot.sim``) and the real robot
-(``server.robot.ax12.bus``, ``server.robot.camera``), so that the loops never know which one
-they drive. Everything on the bus is in servo ticks (AX-12A: 0..1023 over 300 deg, 512 = centre).
+Both backends implement them, the MuJoCo simulator (``server.robot.sim.backend``) and the real robot
+(``server.robot.hardware``: ``server.robot.ax12.bus``, ``server.robot.camera``), so that the loops
+never know which one they drive. Everything on the bus is in servo ticks (AX-12A: 0..1023 over 300 deg, 512 = centre).
 """
 
 from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Mapping, Protocol, Sequence
 
 import numpy as np
+
+#: Camera faults the simulator can inject (the fusion experiments' §5.4 failures of vision).
+FAULT_KINDS: tuple[str, ...] = ("lens_covered", "darkness", "overexposure", "no_frames")
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,3 +78,73 @@ class Camera(abc.ABC):
 
     def close(self) -> None:  # noqa: B027 - optional
         """Release the camera."""
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What is true at one instant: the simulator knows it (a motion-capture rig could)."""
+
+    t: float
+    pose: tuple[float, float, float]  # x [m], y [m], heading [rad]
+    roll: float  # rad
+    pitch: float  # rad
+    feet: np.ndarray  # (6, 3) world positions [m]
+    foot_terrain: tuple[str, ...]  # terrain under each foot, legs LF..RR
+    on_road: np.ndarray  # (6,) bool
+    contact: np.ndarray  # (6,) bool, foot touching the ground
+    terrain_class: str  # On, Off, Off_left, Off_right (Eq. 4.1)
+    sub_terrain: str  # e.g. "asphalt", "asphalt-grass" (left-right)
+    lateral_m: float  # body centre's signed offset from the road centre line (left +)
+    heading_error: float  # body heading minus road heading [rad], wrapped
+
+
+class SimControls(Protocol):
+    """What only a simulator can do: the hand that places and pushes the robot, camera faults."""
+
+    def check_place(self, x: float, y: float) -> None:
+        """Raise ValueError (naming x, y) when the pose is off the map."""
+
+    def place(self, x: float, y: float, heading_deg: float) -> None:
+        """Put the robot at a pose, standing."""
+
+    def push(self, yaw_deg: float) -> None:
+        """Turn the robot about its vertical axis by hand."""
+
+    def set_camera_fault(self, kind: str | None) -> None:
+        """Inject a camera fault (None clears it); ValueError when the run has no camera."""
+
+
+class Backend(Protocol):
+    """A robot the runtime drives: its servo bus and camera, its health, and what it knows of itself.
+
+    ``kind`` is "sim" or "serial". ``steps_physics``: the live gait loop must call ``advance_to``
+    (the simulator runs its physics in the loop's time; the real robot's runs by itself).
+    ``sim_controls`` is None on the real robot; ``ground_truth`` and ``pose`` are None there.
+    """
+
+    kind: str
+    bus: ServoBus
+    camera: Camera | None
+    steps_physics: bool
+    sim_controls: SimControls | None
+
+    def advance_to(self, t: float) -> None:
+        """Bring the robot's physics to robot time t (a no-op on the real robot)."""
+
+    def grab_frame(self, t: float) -> Frame | None:
+        """The camera's frame for time t: the simulator renders it, the real camera's newest one."""
+
+    def ground_truth(self) -> GroundTruth | None:
+        """The true state now, if the backend knows it."""
+
+    def pose(self) -> tuple[float, float, float] | None:
+        """x [m], y [m], heading [rad], if the backend knows it."""
+
+    def health(self) -> str:
+        """The safe action the bus's faults call for: "ok" | "stand" | "torque_off"."""
+
+    def faults(self) -> tuple[str, ...]:
+        """One human-readable line per fault."""
+
+    def close(self) -> None:
+        """Release the bus and the camera."""

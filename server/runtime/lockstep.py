@@ -20,35 +20,12 @@ from server.config.settings import Settings
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.bus import SimServoBus
 from server.robot.sim.simulator import GroundTruth, SimRobot
+from server.robot.sim.truth import summarise_truth
 
 
 def gait_params(s: Settings) -> GaitParams:
     """The gait's parameters from the settings."""
-    g = s.gait
-    return GaitParams(
-        body_height_m=g.body_height_m,
-        stance_radius_m=g.stance_radius_m,
-        lift_height_m=g.lift_height_m,
-        max_step_m=g.max_step_m,
-        max_turn_deg=g.max_turn_deg,
-        levelling_s=g.levelling_s,
-        lift_s=g.lift_s,
-        forward_s=g.forward_s,
-        down_speed_m_s=g.down_speed_m_s,
-        max_down_m=g.max_down_m,
-        e_threshold_scale=g.e_threshold_scale,
-        e_threshold_ticks=g.e_threshold_ticks,
-        tick_hz=g.tick_hz,
-        stand_s=g.stand_s,
-    )
-
-
-def summarise_truth(ticks: list[GroundTruth]) -> tuple[str, str, bool]:
-    """A cycle's ground truth from its ticks: majority class (Eq. 4.1), majority sub-terrain, and
-    whether every foot was on the road at every tick."""
-    cls = Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
-    sub = Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
-    return cls, sub, all(bool(g.on_road.all()) for g in ticks)
+    return s.gait.params()
 
 
 @dataclass

@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from server.resources import STATIC_DIR as _STATIC_DIR
 from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS
+from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import CONTROLLERS, MODES
 
 STATIC_DIR = _STATIC_DIR
@@ -94,13 +95,8 @@ class TerrainModelPath(_Body):
 def teleop_limits(settings: Settings) -> dict[str, float]:
     """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do: its largest advance and yaw
     per half cycle (gait.max_step_m, gait.max_turn_deg) over the nominal half-cycle duration."""
-    from server.runtime.lockstep import gait_params
-
-    half = gait_params(settings).half_cycle_s
-    return {
-        "speed": settings.gait.max_step_m / half,
-        "turn_rate": math.radians(settings.gait.max_turn_deg) / half,
-    }
+    speed, turn = settings.gait.params().limits()
+    return {"speed": speed, "turn_rate": turn}
 
 
 def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, list[dict]]:
@@ -118,7 +114,7 @@ def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, l
     return f"{first['field']}: {first['message']}", out
 
 
-def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir: Path = STATIC_DIR) -> FastAPI:
+def create_app(runtime: RuntimeInterface, *, links: dict[str, str] | None = None, static_dir: Path = STATIC_DIR) -> FastAPI:
     """The FastAPI app over ``runtime`` (a server.runtime.supervisor.Runtime or anything with its contract).
 
     ``links``: URLs of the other viewers (dashboard, rerun) shown by ``GET /`` and ``/api/info``.

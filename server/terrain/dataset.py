@@ -236,6 +236,16 @@ def load_model(path: str | Path) -> TerrainModel:
     return loads(data, source=str(path))
 
 
+def load_terrain_model(path: str | Path | None) -> TerrainModel | None:
+    """The terrain model at ``path`` (None: the shipped one, if present); TerrainModelError
+    (a ValueError naming the file) for a foreign, corrupt or other-version file."""
+    if path is None:
+        if not DEFAULT_MODEL_FILE.exists():
+            return None
+        path = DEFAULT_MODEL_FILE
+    return load_model(path)
+
+
 def _fsync_dir(directory: Path) -> None:
     try:
         fd = os.open(directory, os.O_RDONLY)

@@ -20,9 +20,9 @@ from concurrent.futures import Future
 import mujoco
 import numpy as np
 
-from server.robot.interfaces import Camera, Frame
+from server.robot.interfaces import FAULT_KINDS, Camera, Frame
 
-FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
+FAULTS = FAULT_KINDS  # re-exported
 
 
 def apply_fault(rgb: np.ndarray, fault: str | None, rng: np.random.Generator) -> np.ndarray:

@@ -18,27 +18,10 @@ import numpy as np  # noqa: E402
 from control.gait.kinematics import RAD_PER_TICK, LegGeometry  # noqa: E402
 from perception.records import LEGS  # noqa: E402
 from server.config.settings import Settings  # noqa: E402
+from server.robot.interfaces import GroundTruth  # noqa: E402  (re-exported: the sim's record)
 from server.robot.sim.scene import FOOT_RADIUS_M, SceneOptions, fill_hfields, scene_xml, terrain_grid  # noqa: E402
 from server.robot.sim.servo_model import AX12Params, torque  # noqa: E402
 from server.robot.sim.world import World, generic_class, sub_terrain_label  # noqa: E402
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """What is true at one instant, from the simulator."""
-
-    t: float
-    pose: tuple[float, float, float]  # x [m], y [m], heading [rad]
-    roll: float  # rad
-    pitch: float  # rad
-    feet: np.ndarray  # (6, 3) world positions [m]
-    foot_terrain: tuple[str, ...]  # terrain under each foot, legs LF..RR
-    on_road: np.ndarray  # (6,) bool
-    contact: np.ndarray  # (6,) bool, foot touching the ground
-    terrain_class: str  # On, Off, Off_left, Off_right (Eq. 4.1)
-    sub_terrain: str  # e.g. "asphalt", "asphalt-grass" (left-right)
-    lateral_m: float  # body centre's signed offset from the road centre line (left +)
-    heading_error: float  # body heading minus road heading [rad], wrapped
 
 
 def _wrap(a: float) -> float:
@@ -146,10 +129,9 @@ class SimRobot:
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
         from control.gait.tripod import neutral_stance
-        from server.runtime.lockstep import gait_params  # here: lockstep imports this module
 
         g = self.settings.gait
-        feet = neutral_stance(gait_params(self.settings), self.geometry)
+        feet = neutral_stance(self.settings.gait.params(), self.geometry)
         q = self.geometry.ik(feet)
         d = self.data
         mujoco.mj_resetData(self.model, d)

@@ -37,9 +37,8 @@ def test_ik_fk_round_trip_on_a_grid_of_footholds():
     a = 4 cm, ±1 cm sideways, from 1 cm below to one lift (4 cm) above the footholds."""
     from control.gait.tripod import neutral_stance
     from server.config.settings import Settings
-    from server.runtime.lockstep import gait_params
 
-    feet = neutral_stance(gait_params(Settings()), GEO)
+    feet = neutral_stance(Settings().gait.params(), GEO)
     for leg in range(6):
         for dx in np.linspace(-0.0467, 0.06, 5):
             for dy in np.linspace(-0.01, 0.01, 3):

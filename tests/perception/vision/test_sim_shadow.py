@@ -19,7 +19,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from server.config.settings import Settings  # noqa: E402
-from server.runtime.supervisor import SIM_THETA_DEG
+from server.robot.sim.backend import SIM_THETA_DEG
 from server.vision.facade import Vision  # noqa: E402
 
 

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from server.config.settings import BusSettings, Settings
-from server.robot.hardware import HardwareBackend, runtime_for_serial
+from server.robot.hardware import HardwareBackend
+from server.runtime.supervisor import Runtime
 from server.robot.sim.realtime import RealtimeSim, sim_bus_emulator
 from server.robot.sim.simulator import SimRobot
 from server.robot.sim.world import load_world
@@ -39,7 +40,7 @@ def run_for(rt, seconds: float, during=None) -> None:
 def test_serial_runtime_walks_the_simulated_robot():
     proc = SimBusProcess("--world", "park-straight")
     try:
-        rt = runtime_for_serial(proc.device, settings())
+        rt = Runtime.for_serial(proc.device, settings())
         try:
             assert rt.backend.kind == "serial" and rt.backend.health() == "ok"
             rt.start()
@@ -65,7 +66,7 @@ def sim_serial():
     robot = SimRobot(load_world("park-straight"), Settings())
     with RealtimeSim(robot) as realtime:
         emu = sim_bus_emulator(realtime).start()
-        rt = runtime_for_serial(emu.device, settings())
+        rt = Runtime.for_serial(emu.device, settings())
         try:
             yield robot, realtime, emu, rt
         finally:

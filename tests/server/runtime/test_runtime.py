@@ -43,7 +43,7 @@ def test_bad_commands_are_refused_naming_the_field_and_change_nothing(rt, call, 
         call(rt)
     assert field in str(e.value)
     assert rt.get_params() == before
-    assert not rt._commands
+    assert len(rt.commands) == 0
 
 
 def test_stop_halts_the_gait_within_one_tick(rt):

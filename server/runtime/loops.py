@@ -1,0 +1,361 @@
+"""The supervisor's loops and ticks: gait, vision and scenario (the seed's §4.2-§4.4 in time).
+
+- gait, at ``gait.tick_hz``: read the servos the gait needs, step the gait, send the goals in one
+  sync write; in the simulator it also steps the physics. When a gait cycle ends it is classified
+  (features of §2.2.3, the SVM over the last 3 cycles), the tactile controller is stepped
+  (Eq. 4.3-4.8), the fusion switch decides who steers (§4.4), and the next cycle's command is set.
+- vision, at ``camera.fps``: the newest frame → road mask → path → (ω, v) and image quality q
+  (§4.3, §4.4.1); q and the terrain indicators update the fusion switch.
+- scenario (sim experiments only): timed faults and pushes.
+
+Blocking work (rendering, OpenCV, the serial bus, the SVM) runs in threads in live mode; in
+lockstep mode (``LockstepClock``) it runs in turn while virtual time stands still, which makes a
+run deterministic by seed and as fast as the machine allows. After every gait tick the loops
+publish an immutable ``Snapshot`` (server/runtime/publish.py) for telemetry, which never waits on it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from control.fusion import ActiveController, FusionSwitch
+from control.gait.tripod import Stage, TripodGait
+from control.tactile import StepScheduler, TactileController, turn_rate
+from perception.records import GaitCycle
+from perception.terrain.features import CycleWindow, FeatureError, cycle_features
+from server.config.settings import Settings
+from server.robot.interfaces import Backend, Frame, GroundTruth, ServoBusError
+from server.robot.servo_map import SERVO_IDS
+from server.robot.sim.truth import summarise_truth
+from server.runtime.clock import Clock
+from server.runtime.commands import CommandQueue
+from server.runtime.meters import LoopMeter, next_tick
+from server.runtime.publish import TrackView, snapshot_of
+from server.runtime.rows import CycleRow
+from server.runtime.snapshot import TRACK_POINTS, Snapshot, TrackPoint, VisionView
+from server.runtime.wizard import WizardLink
+from server.vision.facade import Vision
+
+
+class Loops:
+    """The runtime's state and its loops; :class:`server.runtime.supervisor.Runtime` adds the commands."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        settings: Settings,
+        clock: Clock,
+        *,
+        world: Any = None,
+        terrain_model: Any = None,
+        theta_deg: float | None = None,
+    ) -> None:
+        self.backend = backend
+        self.settings = settings
+        self.clock = clock
+        self.world = world
+        self.gait = TripodGait(settings.gait.params())
+        self.vision = Vision(settings.vision, settings.quality, theta_deg=theta_deg)
+        self.tactile = TactileController(settings.tactile.params())
+        self.scheduler = StepScheduler(settings.tactile.turn_threshold_rad_s)
+        self.switch = FusionSwitch(settings.fusion.params())
+        self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
+        self.terrain_model = terrain_model
+        self.mode = "idle"
+        self.controller = "fused"
+        self.rows: list[CycleRow] = []
+        self.switches = 0
+        self.commands = CommandQueue()
+        self.wizard = WizardLink(self)  # type: ignore[arg-type]  # the Runtime subclass
+        self.closing = False
+        self.end: float | None = None
+        self.teleop_cmd = (0.0, 0.0, -math.inf)  # speed, turn, robot time of the command
+        self.visual = (0.0, 0.0)
+        self.visual_omegas: list[float] = []
+        self.quality = 0.0
+        self.vision_view: VisionView | None = None
+        self.frame: Frame | None = None
+        self.steer = (0.0, 0.0)
+        self.classify_next = True
+        self.present: dict[int, float] = {}
+        self.cycle_truth: list[GroundTruth] = []
+        self.track: collections.deque[TrackPoint] = collections.deque(maxlen=TRACK_POINTS)
+        self.track_view = TrackView()
+        self.events: collections.deque[str] = collections.deque(maxlen=50)
+        self.scenario: list[Any] = []
+        self.fault_until: float | None = None
+        self.torque_off = False
+        self.first_cycle = 0  # index of the first cycle after a standstill (not classified)
+        self.meters = {
+            "gait": LoopMeter("gait", settings.gait.tick_hz),
+            "vision": LoopMeter("vision", settings.camera.fps),
+        }
+        self._snapshot: Snapshot = snapshot_of(self, self.clock.now())
+
+    # -- helpers the commands and the wizard use -----------------------------------------------------
+    def log(self, msg: str) -> None:
+        self.events.append(f"{self.clock.now():8.2f} {msg}")
+
+    async def call(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Blocking work: in a thread when live, inline in lockstep (time stands still meanwhile)."""
+        if self.clock.lockstep:
+            return fn(*args)
+        return await asyncio.to_thread(fn, *args)
+
+    def limits(self) -> tuple[float, float]:
+        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do."""
+        return self.gait.p.limits()
+
+    def active_controller(self) -> str:
+        if self.controller == "fused":
+            return self.switch.active.value
+        return self.controller
+
+    @property
+    def has_camera(self) -> bool:
+        return self.backend.camera is not None
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot
+
+    # -- running -----------------------------------------------------------------------------------
+    async def run(self, seconds: float | None = None) -> None:
+        """Run every loop until ``close()`` (or for ``seconds`` of robot time)."""
+        self.end = None if seconds is None else self.clock.now() + seconds
+        loops = [self._gait_loop()]
+        if self.has_camera:
+            loops.append(self._vision_loop())
+        if self.scenario:
+            loops.append(self._scenario_loop())
+        for _ in loops:  # all join the clock before any runs (lockstep: time waits for each)
+            self.clock.register()
+        tasks = [asyncio.create_task(c) for c in loops]
+        try:
+            await asyncio.gather(*tasks)
+        finally:
+            for t in tasks:
+                t.cancel()
+
+    def _done(self) -> bool:
+        return self.closing or (self.end is not None and self.clock.now() >= self.end - 1e-9)
+
+    # -- the gait loop -------------------------------------------------------------------------------
+    async def _gait_loop(self) -> None:
+        clock = self.clock
+        dt = 1.0 / self.settings.gait.tick_hz
+        k = round(clock.now() / dt)
+        meter = self.meters["gait"]
+        try:
+            while not self._done():
+                deadline = k * dt
+                meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - deadline)
+                await self._gait_tick(clock.now())
+                k = next_tick(k, dt, clock)
+                if self.backend.steps_physics and not clock.lockstep:
+                    await asyncio.to_thread(self.backend.advance_to, k * dt)
+                await clock.sleep_until(k * dt)
+        finally:
+            clock.unregister()
+
+    async def _gait_tick(self, t: float) -> None:
+        self.commands.apply_all()
+        self.vision.walk_on(self.wizard.search_mode())
+        if self.fault_until is not None and t >= self.fault_until:
+            self._clear_fault()
+        if self.mode == "teleop":
+            self.steer = self.teleop_command(t)
+            self.gait.command(*self.steer)
+        elif self.mode == "idle":
+            self.steer = (0.0, 0.0)
+            self.gait.command(0.0, 0.0)
+        elif self.mode == "learning":
+            self.wizard.command(t)
+        elif self.mode == "autonomous" and self.gait.phase is None:
+            # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
+            self.command_cycle(*self._command_for_next_cycle())
+        present = await self._read_servos()
+        await self._guard_bus()
+        was_walking = self.gait.stage is Stage.WALK
+        out = self.gait.step(t, present)
+        if not was_walking and self.gait.stage is Stage.WALK:
+            self.first_cycle = self.gait.cycle_index
+        goals = {SERVO_IDS[j]: int(round(g)) for j, g in enumerate(out.goals)}
+        await self.call(self.backend.bus.sync_write_goals, goals)
+        gt = self.backend.ground_truth()
+        if gt is not None and out.sample is not None:
+            self.cycle_truth.append(gt)
+        if out.cycle is not None:
+            await self._on_cycle(out.cycle, t, gt)
+        self._snapshot = snapshot_of(self, t, gt)
+
+    def _clear_fault(self) -> None:
+        controls = self.backend.sim_controls
+        if controls is not None:
+            controls.set_camera_fault(None)
+        self.fault_until = None
+        self.log("fault cleared")
+
+    async def _read_servos(self) -> dict[int, float]:
+        need = self.gait.reads_needed()
+        try:
+            readings = await self.call(self.backend.bus.read_present, [SERVO_IDS[j] for j in need])
+        except ServoBusError as e:
+            self.log(f"bus: {e}")
+            readings = {}
+        self.present = {j: float(readings[SERVO_IDS[j]].position) for j in need if SERVO_IDS[j] in readings}
+        return self.present
+
+    async def _guard_bus(self) -> None:
+        """Halt on a bus fault; torque off when the faults call for it (hardware.py's rules)."""
+        health = self.backend.health()
+        if health != "ok" and self.gait.stage is not Stage.HALT:
+            self.gait.halt()
+            self.log(f"bus health {health}: halted")
+        if health == "torque_off" and not self.torque_off:
+            # also after a "stand" halt or a user's stop: a fault on a second leg still torques off
+            await self.call(self.backend.bus.set_torque, False, None)
+            self.torque_off = True
+            self.log("bus health torque_off: torque off")
+        elif health == "ok":
+            self.torque_off = False
+
+    async def _on_cycle(self, cycle: GaitCycle, t: float, gt: GroundTruth | None) -> None:
+        predicted = None
+        # The first cycle from a standstill is a transient (the stride starts from the neutral
+        # stance), unlike the straight steady-state cycles the SVM is trained on: not classified.
+        first = cycle.index == self.first_cycle
+        if self.classify_next and self.terrain_model is not None and not first:
+            try:
+                self.window.push(cycle_features(cycle, self.settings.terrain.resample_hz))
+                predicted = await self.call(self.terrain_model.predict_one, self.window.combined())
+            except FeatureError as e:
+                self.log(f"features: {e}")
+        self.tactile.update(predicted)
+        self._update_switch()
+        ticks, self.cycle_truth = self.cycle_truth, []
+        truth = summarise_truth(ticks) if ticks else None
+        pose = self.backend.pose()
+        row = CycleRow(
+            index=cycle.index,
+            t=t,
+            predicted=self.tactile.terrain.value,
+            true_class=truth[0] if truth else None,
+            true_sub_terrain=truth[1] if truth else None,
+            all_on_road=truth[2] if truth else None,
+            image_quality=float(self.quality),
+            active_controller=self.active_controller(),
+            steering_v=self.steer[0],
+            steering_omega=self.steer[1],
+            classified=predicted is not None,
+            x=None if pose is None else pose[0],
+            y=None if pose is None else pose[1],
+            heading_deg=None if pose is None else math.degrees(pose[2]),
+            lateral_m=None if gt is None else gt.lateral_m,
+            heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
+        )
+        self.rows.append(row)
+        await self.wizard.record(cycle, row, first)
+        if pose is not None:
+            self.track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
+
+    def _update_switch(self) -> None:
+        decision = self.switch.update(self.quality, self.tactile)
+        if decision.switched and self.controller == "fused":
+            self.switches += 1
+            self.log(f"switch to {decision.active.value}: {decision.reason}")
+
+    def _command_for_next_cycle(self) -> tuple[float, float]:
+        """(speed, turn) for the next gait cycle: the robot walks at a constant speed (§4.2.2) and
+        the active controller gives the turn rate (visual: ω of §4.3.3, 0 when no path is seen;
+        tactile: θ̇ of Eq. 4.3 times the gait's full turn rate, control/tactile.py)."""
+        speed = self.settings.gait.default_speed_m_s
+        if self.active_controller() == ActiveController.VISUAL.value:
+            return speed, self.visual_turn()
+        self.visual_omegas = []
+        return speed, turn_rate(self.tactile.action, self.limits()[1])
+
+    def visual_turn(self) -> float:
+        """The mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on one
+        command, which a single frame (a shadow edge, a bush) should not set alone."""
+        omegas, self.visual_omegas = self.visual_omegas, []
+        return float(np.mean(omegas)) if omegas else self.visual[1]
+
+    def command_cycle(self, speed: float, turn: float) -> None:
+        """Command the next gait cycle through the §4.2.3 alternation (it says whether to classify)."""
+        cmd = self.scheduler.next(turn)
+        self.classify_next = cmd.classify
+        self.steer = (speed, cmd.turn_rad_s)
+        self.gait.command(speed, cmd.turn_rad_s)
+
+    def teleop_command(self, t: float) -> tuple[float, float]:
+        """The teleop (speed, turn), or (0, 0) once ``service.deadman_s`` has passed without a command."""
+        v, w, t_cmd = self.teleop_cmd
+        return (0.0, 0.0) if t - t_cmd > self.settings.service.deadman_s else (v, w)
+
+    # -- the vision loop -----------------------------------------------------------------------------
+    async def _vision_loop(self) -> None:
+        clock = self.clock
+        period = 1.0 / self.settings.camera.fps
+        k = math.ceil(clock.now() / period - 1e-9)
+        meter = self.meters["vision"]
+        try:
+            while not self._done():
+                await clock.sleep_until(k * period)
+                if self._done():
+                    break
+                meter.tick(clock.now(), 0.0 if clock.lockstep else clock.now() - k * period)
+                await self._vision_tick(clock.now())
+                k = next_tick(k, period, clock)
+        finally:
+            clock.unregister()
+
+    async def _vision_tick(self, t: float) -> None:
+        frame = await self.call(self.backend.grab_frame, t)
+        if frame is None or (t - frame.t) > self.settings.camera.timeout_s:
+            self.quality = 0.0
+            self.visual = (0.0, 0.0)
+            self.visual_omegas.append(0.0)
+            self.frame = frame
+        else:
+            if self.vision.theta_deg is None and self.settings.vision.method == "intrinsic":
+                theta = await self.call(self.vision.calibrate, [frame.rgb])
+                self.log(f"θ calibrated on the first frame: {theta:.1f} deg")
+            res = await self.call(self.vision.process, frame.rgb)
+            self.frame = frame
+            self.quality = res.quality
+            self.visual = (res.v, res.omega)
+            self.visual_omegas.append(res.omega)
+            invariant = None
+            if res.method == "intrinsic" and self.vision.theta_deg is not None:
+                invariant = await self.call(self.vision.detector().equalised, frame.rgb)
+            self.vision_view = VisionView(
+                frame_index=frame.index,
+                t=frame.t,
+                mask=res.mask,
+                invariant=invariant,
+                path_rows=res.path.rows,
+                path_centers=res.path.centers,
+                omega=res.omega,
+                v=res.v,
+                quality=res.quality,
+                method=res.method,
+            )
+        self._update_switch()
+
+    # -- the scenario loop ---------------------------------------------------------------------------
+    async def _scenario_loop(self) -> None:
+        clock = self.clock
+        try:
+            for ev in self.scenario:
+                await clock.sleep_until(ev.at_s)
+                if self._done():
+                    break
+                ev.apply(self)
+                self.commands.apply_all()
+        finally:
+            clock.unregister()
