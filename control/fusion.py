@@ -51,12 +51,23 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Protocol
 
+from control.params import param
 from perception.terrain.classes import TerrainClass
 
 
 class ActiveController(StrEnum):
+    """Who steers now: the switch's state."""
+
     VISUAL = "visual"
     TACTILE = "tactile"
+
+
+class Controller(StrEnum):
+    """What autonomous mode steers with: one controller alone, or the switch between them (fused)."""
+
+    VISUAL = "visual"
+    TACTILE = "tactile"
+    FUSED = "fused"
 
 
 class TerrainIndicators(Protocol):
@@ -77,14 +88,24 @@ class TerrainIndicators(Protocol):
 
 @dataclass(frozen=True)
 class FusionParams:
-    """Switch thresholds (names as in server.config.settings.FusionSettings)."""
+    """Switch thresholds with their defaults, units and bounds (settings section ``fusion``; see above)."""
 
-    quality_low: float = 0.3  # [-] q below this: vision off (§4.4.1)
-    quality_high: float = 0.5  # [-] q above this (and On): vision back (§4.4.1, 4.4.3)
-    variance_threshold: float = 0.3  # [-] σ²_TC must be below (Eq. 4.18)
-    changes_threshold: int = 4  # [changes] n_CH must be below (§4.4.2)
-    action_threshold: float = 0.15  # |θ̇_tactile| must reach (§4.4.2) [fraction of the full turn rate]
-    confirm_cycles: int = 2  # [cycles] newest non-On predictions in a row (hexroad, see above)
+    quality_low: float = param(
+        0.3, "Image quality below which vision is disabled [-] (Eq. 4.17, §4.4.1 hysteresis low)", ge=0, le=1
+    )
+    quality_high: float = param(
+        0.5, "Image quality above which vision may steer again, with terrain On [-] (§4.4.1, 4.4.3)", ge=0, le=1
+    )
+    variance_threshold: float = param(
+        0.3, "σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)", ge=0
+    )
+    changes_threshold: int = param(4, "Terrain changes n_CH in the history must be below this [changes] (§4.4.2)", ge=1)
+    action_threshold: float = param(
+        0.15, "Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)", ge=0
+    )
+    confirm_cycles: int = param(
+        2, "Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)", ge=1
+    )
 
     def __post_init__(self) -> None:
         if not 0 <= self.quality_low <= self.quality_high <= 1:
@@ -93,12 +114,6 @@ class FusionParams:
             )
         if self.confirm_cycles < 1:
             raise ValueError("fusion: confirm_cycles must be >= 1")
-
-    @classmethod
-    def from_mapping(cls, values: dict) -> "FusionParams":
-        """From ``Settings().fusion.model_dump()`` (unknown keys ignored)."""
-        names = cls.__dataclass_fields__.keys()
-        return cls(**{k: v for k, v in values.items() if k in names})
 
 
 @dataclass(frozen=True)

@@ -47,22 +47,27 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Iterable
 
+from control.params import param
 from perception.terrain.classes import TerrainClass
 
 
 @dataclass(frozen=True)
 class TactileParams:
-    """The control law's constants (names as in server.config.settings.TactileSettings; §5.2.1 defaults)."""
+    """The control law's constants with their §5.2.1 defaults, units and bounds (settings section ``tactile``)."""
 
-    history: int = 10  # N [samples]
-    eta: float = 2.0  # η, ageing factor [-]
-    kp: float = 0.5  # k_p [-]: θ̇ is a fraction of the gait's full turn rate (module docstring)
-    w_off: float = 1.0  # W_off [-]
-    w_b: float = 0.5  # W_b [-]
-    n_off: int = 5  # N_off [samples]
-    n_b: int = 4  # N_b [samples]
-    turn_threshold_rad_s: float = 0.04  # §4.2.3, on the turn rate the gait is given
-    initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample)
+    history: int = param(10, "History length N [samples] (Eq. 4.3)", ge=1)
+    eta: float = param(2.0, "Ageing factor η [-] (Eq. 4.3)", gt=0)
+    kp: float = param(
+        0.5, "Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)"
+    )
+    w_off: float = param(1.0, "Off-road weight W_off [-] (Eq. 4.4, 4.6)", ge=0)
+    w_b: float = param(0.5, "Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)", ge=0)
+    n_off: int = param(5, "Off-road count N_off [samples] (Eq. 4.6)", ge=0)
+    n_b: int = param(4, "Border count N_b [samples] (Eq. 4.6)", ge=0)
+    turn_threshold_rad_s: float = param(
+        0.04, "Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)", ge=0
+    )
+    initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
         if self.history < 1:
@@ -73,12 +78,6 @@ class TactileParams:
             raise ValueError(f"tactile: need 0 <= W_b <= W_off (Eq. 4.5), got W_b={self.w_b}, W_off={self.w_off}")
         if self.initial_sign not in (-1, 1):
             raise ValueError("tactile: initial_sign must be -1 or +1 (Eq. 4.7)")
-
-    @classmethod
-    def from_mapping(cls, values: dict) -> "TactileParams":
-        """From ``Settings().tactile.model_dump()`` (unknown keys ignored)."""
-        names = cls.__dataclass_fields__.keys()
-        return cls(**{k: v for k, v in values.items() if k in names})
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ half cycle (``_fit_command``), so that ``unreachable`` counts only what the grou
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -39,32 +40,45 @@ import numpy as np
 
 from control.gait.kinematics import LegGeometry, UnreachableError, angles_to_ticks
 from control.gait.levelling import level
+from control.params import param
 from perception.records import FEMUR, FRONT_LEG_JOINTS, TRIPLE_A, TRIPLE_B, GaitCycle, ServoSample, joint
 
 
 @dataclass(frozen=True)
 class GaitParams:
-    """The gait's tunables; server.config.settings.GaitSettings holds their defaults and units."""
+    """The gait's tunables with their defaults, units and bounds (server.config GaitSettings is built from them)."""
 
-    body_height_m: float
-    stance_radius_m: float
-    lift_height_m: float
-    max_step_m: float
-    max_turn_deg: float
-    levelling_s: float
-    lift_s: float
-    forward_s: float
-    down_speed_m_s: float
-    max_down_m: float
-    e_threshold_scale: float
-    e_threshold_ticks: float | None
-    tick_hz: float
-    stand_s: float
+    body_height_m: float = param(0.09, "Body height h above the foothold plane [m] (Eq. 2.28)", gt=0)
+    stance_radius_m: float = param(0.15, "Horizontal distance of a neutral foothold from its coxa pivot [m]", gt=0)
+    lift_height_m: float = param(0.04, "Swing-leg lift above its foothold [m] (phase UP)", gt=0)
+    max_step_m: float = param(
+        0.04, "Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)", gt=0
+    )
+    max_turn_deg: float = param(12.0, "Largest body yaw per half cycle [deg]", gt=0)
+    levelling_s: float = param(0.30, "Duration of body levelling and advance [s] (phase BL)", gt=0)
+    lift_s: float = param(0.12, "Duration of the leg lift [s] (phase UP)", gt=0)
+    forward_s: float = param(0.20, "Duration of the forward swing [s] (phase F)", gt=0)
+    down_speed_m_s: float = param(0.06, "Speed of laying a leg down until contact [m/s] (phase D)", gt=0)
+    max_down_m: float = param(0.06, "Deepest a leg reaches below its nominal foothold [m] (phase D)", gt=0)
+    e_threshold_scale: float = param(1.0, "Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)", gt=0)
+    e_threshold_ticks: float | None = param(
+        None, "Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
+    )
+    tick_hz: float = param(
+        50.0, "Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)", gt=0
+    )
+    stand_s: float = param(1.5, "Standing time before walking, for e_threshold calibration [s]", ge=0)
 
     @property
     def half_cycle_s(self) -> float:
         """Nominal duration of a half cycle [s] (laying down from the lift height on flat ground)."""
         return self.levelling_s + self.lift_s + self.forward_s + self.lift_height_m / self.down_speed_m_s
+
+    def limits(self) -> tuple[float, float]:
+        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do: its largest step and yaw
+        per half cycle (max_step_m, max_turn_deg) over the nominal half-cycle duration."""
+        T = self.half_cycle_s
+        return self.max_step_m / T, math.radians(self.max_turn_deg) / T
 
 
 class Stage(Enum):

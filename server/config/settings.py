@@ -2,6 +2,9 @@
 
 Each field carries its unit and, where one applies, the seed's equation or section in its
 description; ``hexroad config table`` prints them as the reference table of docs/parameters.md.
+The sections gait, tactile and fusion take their parameters (default, bounds, description) from
+control's dataclasses GaitParams, TactileParams and FusionParams, which declare them once;
+``section.params()`` gives control's object.
 
 Sources, highest priority first: keyword arguments, environment variables
 (``HEXROAD_<SECTION>__<FIELD>``, e.g. ``HEXROAD_TACTILE__KP=0.4``), a TOML file
@@ -14,9 +17,9 @@ import math
 import os
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, get_type_hints
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -24,9 +27,33 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
+from control.fusion import FusionParams
+from control.gait.tripod import GaitParams
+from control.params import parameters
+from control.tactile import TactileParams
+
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+P = TypeVar("P")
+
+
+def _params_section(params_cls: type) -> type[_Section]:
+    """A section whose fields are the parameters of control's dataclass ``params_cls``: same names,
+    types, defaults, bounds and descriptions (declared once, with control.params.param)."""
+    hints = get_type_hints(params_cls)
+    fields: dict[str, Any] = {
+        f.name: (hints[f.name], Field(f.default, description=f.metadata["description"], **f.metadata["bounds"]))
+        for f in parameters(params_cls)
+    }
+    return create_model(f"_{params_cls.__name__}Section", __base__=_Section, **fields)
+
+
+def _params(params_cls: type[P], section: BaseModel) -> P:
+    """An instance of control's dataclass ``params_cls`` from the section's values of its parameters."""
+    return params_cls(**{f.name: getattr(section, f.name) for f in parameters(params_cls)})
 
 
 class ServoSettings(_Section):
@@ -51,36 +78,17 @@ class ServoSettings(_Section):
     frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
 
 
-class GaitSettings(_Section):
+class GaitSettings(_params_section(GaitParams)):
     """Adaptive tripod gait (§2.2.2)."""
 
-    body_height_m: float = Field(0.09, gt=0, description="Body height h above the foothold plane [m] (Eq. 2.28)")
-    stance_radius_m: float = Field(
-        0.15, gt=0, description="Horizontal distance of a neutral foothold from its coxa pivot [m]"
-    )
-    lift_height_m: float = Field(0.04, gt=0, description="Swing-leg lift above its foothold [m] (phase UP)")
-    max_step_m: float = Field(
-        0.04, gt=0, description="Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)"
-    )
-    max_turn_deg: float = Field(12.0, gt=0, description="Largest body yaw per half cycle [deg]")
-    levelling_s: float = Field(0.30, gt=0, description="Duration of body levelling and advance [s] (phase BL)")
-    lift_s: float = Field(0.12, gt=0, description="Duration of the leg lift [s] (phase UP)")
-    forward_s: float = Field(0.20, gt=0, description="Duration of the forward swing [s] (phase F)")
-    down_speed_m_s: float = Field(0.06, gt=0, description="Speed of laying a leg down until contact [m/s] (phase D)")
-    max_down_m: float = Field(0.06, gt=0, description="Deepest a leg reaches below its nominal foothold [m] (phase D)")
-    e_threshold_scale: float = Field(
-        1.0, gt=0, description="Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)"
-    )
-    e_threshold_ticks: float | None = Field(
-        None, description="Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
-    )
-    tick_hz: float = Field(
-        50.0, gt=0, description="Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)"
-    )
-    stand_s: float = Field(1.5, ge=0, description="Standing time before walking, for e_threshold calibration [s]")
+    # Not a parameter of the gait: the runtime's command in autonomous modes.
     default_speed_m_s: float = Field(
         0.03, ge=0, description="Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
     )
+
+    def params(self) -> GaitParams:
+        """The gait's parameters (control.gait.tripod)."""
+        return _params(GaitParams, self)
 
 
 class SimSettings(_Section):
@@ -135,21 +143,12 @@ class TerrainSettings(_Section):
         return g
 
 
-class TactileSettings(_Section):
+class TactileSettings(_params_section(TactileParams)):
     """Tactile road following (§4.2.2, defaults from §5.2.1)."""
 
-    history: int = Field(10, ge=1, description="History length N [samples] (Eq. 4.3)")
-    eta: float = Field(2.0, gt=0, description="Ageing factor η [-] (Eq. 4.3)")
-    kp: float = Field(
-        0.5, description="Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)"
-    )
-    w_off: float = Field(1.0, ge=0, description="Off-road weight W_off [-] (Eq. 4.4, 4.6)")
-    w_b: float = Field(0.5, ge=0, description="Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)")
-    n_off: int = Field(5, ge=0, description="Off-road count N_off [samples] (Eq. 4.6)")
-    n_b: int = Field(4, ge=0, description="Border count N_b [samples] (Eq. 4.6)")
-    turn_threshold_rad_s: float = Field(
-        0.04, ge=0, description="Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)"
-    )
+    def params(self) -> TactileParams:
+        """The control law's parameters (control.tactile)."""
+        return _params(TactileParams, self)
 
 
 class VisionSettings(_Section):
@@ -220,27 +219,12 @@ class QualitySettings(_Section):
     )
 
 
-class FusionSettings(_Section):
+class FusionSettings(_params_section(FusionParams)):
     """Switching between the visual and tactile controllers (§4.4.2-4.4.3); see control/fusion.py."""
 
-    quality_low: float = Field(
-        0.3, ge=0, le=1, description="Image quality below which vision is disabled [-] (Eq. 4.17, §4.4.1 hysteresis low)"
-    )
-    quality_high: float = Field(
-        0.5, ge=0, le=1, description="Image quality above which vision may steer again, with terrain On [-] (§4.4.1, 4.4.3)"
-    )
-    variance_threshold: float = Field(
-        0.3, ge=0, description="σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)"
-    )
-    changes_threshold: int = Field(
-        4, ge=1, description="Terrain changes n_CH in the history must be below this [changes] (§4.4.2)"
-    )
-    action_threshold: float = Field(
-        0.15, ge=0, description="Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)"
-    )
-    confirm_cycles: int = Field(
-        2, ge=1, description="Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)"
-    )
+    def params(self) -> FusionParams:
+        """The switch's thresholds (control.fusion)."""
+        return _params(FusionParams, self)
 
 
 class LearningSettings(_Section):

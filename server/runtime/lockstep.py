@@ -15,32 +15,11 @@ from typing import Callable
 import numpy as np
 
 from perception.records import GaitCycle
-from control.gait.tripod import GaitOutput, GaitParams, TripodGait
+from control.gait.tripod import GaitOutput, TripodGait
 from server.config.settings import Settings
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.bus import SimServoBus
 from server.robot.sim.simulator import GroundTruth, SimRobot
-
-
-def gait_params(s: Settings) -> GaitParams:
-    """The gait's parameters from the settings."""
-    g = s.gait
-    return GaitParams(
-        body_height_m=g.body_height_m,
-        stance_radius_m=g.stance_radius_m,
-        lift_height_m=g.lift_height_m,
-        max_step_m=g.max_step_m,
-        max_turn_deg=g.max_turn_deg,
-        levelling_s=g.levelling_s,
-        lift_s=g.lift_s,
-        forward_s=g.forward_s,
-        down_speed_m_s=g.down_speed_m_s,
-        max_down_m=g.max_down_m,
-        e_threshold_scale=g.e_threshold_scale,
-        e_threshold_ticks=g.e_threshold_ticks,
-        tick_hz=g.tick_hz,
-        stand_s=g.stand_s,
-    )
 
 
 def summarise_truth(ticks: list[GroundTruth]) -> tuple[str, str, bool]:
@@ -91,7 +70,7 @@ class LockstepWalker:
     bus: SimServoBus = field(init=False)
 
     def __post_init__(self) -> None:
-        self.gait = TripodGait(gait_params(self.settings))
+        self.gait = TripodGait(self.settings.gait.params())
         self.bus = SimServoBus(self.robot)
         self.dt = 1.0 / self.settings.gait.tick_hz
         self._ticks: list[GroundTruth] = []

@@ -33,18 +33,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from control.fusion import ActiveController, FusionParams, FusionSwitch
+from control.fusion import ActiveController, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from perception.records import PHASES, GaitCycle
 from control.gait.tripod import Stage, TripodGait
 from control.learning import LearningState, plan_from
-from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
+from control.tactile import StepScheduler, TactileController, turn_rate
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.resources import MODELS_DIR
 from server.runtime.clock import Clock, LiveClock, LockstepClock
 from server.config.settings import ConfigError, Settings
 from server.learning.session import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
-from server.runtime.lockstep import gait_params, summarise_truth
+from server.runtime.lockstep import summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
 from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, LoopStats, Snapshot, TrackPoint, VisionView
@@ -171,11 +171,11 @@ class Runtime:
         self.clock = clock
         self.world = world
         self.is_sim = backend.kind == "sim"
-        self.gait = TripodGait(gait_params(settings))
+        self.gait = TripodGait(settings.gait.params())
         self.vision = Vision(settings.vision, settings.quality, theta_deg=theta_deg)
-        self.tactile = TactileController(TactileParams.from_mapping(settings.tactile.model_dump()))
+        self.tactile = TactileController(settings.tactile.params())
         self.scheduler = StepScheduler(settings.tactile.turn_threshold_rad_s)
-        self.switch = FusionSwitch(FusionParams.from_mapping(settings.fusion.model_dump()))
+        self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
         self.terrain_model = terrain_model
         self.mode = "idle"
@@ -352,14 +352,14 @@ class Runtime:
                 raise ValueError(f"params.{'.'.join(str(p) for p in err['loc'])}: {err['msg']}") from None
             raise ConfigError(str(e)) from None
         tactile_changed = new.tactile != self.settings.tactile
-        fusion = FusionParams.from_mapping(new.fusion.model_dump())
+        fusion = new.fusion.params()
 
         def apply() -> None:
             from server.vision.facade import Vision
 
             self.settings = new
             if tactile_changed:  # a new control law starts with an empty history
-                self.tactile = TactileController(TactileParams.from_mapping(new.tactile.model_dump()))
+                self.tactile = TactileController(new.tactile.params())
                 self.scheduler = StepScheduler(new.tactile.turn_threshold_rad_s)
             self.switch.params = fusion
             self.vision = Vision(new.vision, new.quality, theta_deg=new.vision.theta_deg or self.vision.theta_deg)

@@ -94,9 +94,7 @@ class TerrainModelPath(_Body):
 def teleop_limits(settings: Settings) -> dict[str, float]:
     """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do: its largest advance and yaw
     per half cycle (gait.max_step_m, gait.max_turn_deg) over the nominal half-cycle duration."""
-    from server.runtime.lockstep import gait_params
-
-    half = gait_params(settings).half_cycle_s
+    half = settings.gait.params().half_cycle_s
     return {
         "speed": settings.gait.max_step_m / half,
         "turn_rate": math.radians(settings.gait.max_turn_deg) / half,

@@ -106,5 +106,5 @@ def test_params_validated_and_from_settings():
         FusionParams(quality_low=0.6, quality_high=0.5)
     from server.config.settings import Settings
 
-    p = FusionParams.from_mapping(Settings().fusion.model_dump())
+    p = Settings().fusion.params()
     assert p == FusionParams()

@@ -126,5 +126,5 @@ def test_step_scheduler_alternates_above_threshold():
 def test_settings_defaults_match_params():
     from server.config.settings import Settings
 
-    p = TactileParams.from_mapping(Settings().tactile.model_dump())
+    p = Settings().tactile.params()
     assert (p.history, p.eta, p.kp, p.w_off, p.w_b, p.n_off, p.n_b) == (10, 2.0, 0.5, 1.0, 0.5, 5, 4)

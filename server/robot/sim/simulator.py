@@ -146,10 +146,9 @@ class SimRobot:
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
         from control.gait.tripod import neutral_stance
-        from server.runtime.lockstep import gait_params  # here: lockstep imports this module
 
         g = self.settings.gait
-        feet = neutral_stance(gait_params(self.settings), self.geometry)
+        feet = neutral_stance(self.settings.gait.params(), self.geometry)
         q = self.geometry.ik(feet)
         d = self.data
         mujoco.mj_resetData(self.model, d)

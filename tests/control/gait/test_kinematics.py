@@ -35,11 +35,9 @@ def test_ik_fk_round_trip_over_the_workspace(leg):
 def test_ik_fk_round_trip_on_a_grid_of_footholds():
     """Over the stride the gait uses around its stance (tripod.neutral_stance): [-7a/6, +3a/2] of
     a = 4 cm, ±1 cm sideways, from 1 cm below to one lift (4 cm) above the footholds."""
-    from control.gait.tripod import neutral_stance
-    from server.config.settings import Settings
-    from server.runtime.lockstep import gait_params
+    from control.gait.tripod import GaitParams, neutral_stance
 
-    feet = neutral_stance(gait_params(Settings()), GEO)
+    feet = neutral_stance(GaitParams(), GEO)
     for leg in range(6):
         for dx in np.linspace(-0.0467, 0.06, 5):
             for dy in np.linspace(-0.01, 0.01, 3):
