@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from server.config.settings import Settings, parameter_table
+from server.config.settings import Settings
+from server.config.table import parameter_table
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:

@@ -1,7 +1,8 @@
 """One settings model holding every tunable of hexroad, with its default from the seed.
 
 Each field carries its unit and, where one applies, the seed's equation or section in its
-description; ``hexroad config table`` prints them as the reference table of docs/parameters.md.
+description; ``hexroad config table`` (server/config/table.py) prints them as the reference table
+of docs/parameters.md.
 The sections gait, tactile and fusion take their parameters (default, bounds, description) from
 control's dataclasses GaitParams, TactileParams and FusionParams, which declare them once;
 ``section.params()`` gives control's object.
@@ -380,14 +381,3 @@ def _validated(make: Any, where: str) -> Settings:
         err = e.errors()[0]
         field = ".".join(str(p) for p in err["loc"])
         raise ConfigError(f"{where}: {field}: {err['msg']}") from None
-
-
-def parameter_table() -> str:
-    """The reference table of every parameter (markdown): section, name, default, description."""
-    rows = ["| parameter | default | meaning [unit] (equation) |", "|---|---|---|"]
-    for sname, sfield in Settings.model_fields.items():
-        section = sfield.annotation
-        for fname, f in section.model_fields.items():  # type: ignore[union-attr]
-            default = f.default
-            rows.append(f"| `{sname}.{fname}` | `{default!r}` | {f.description or ''} |")
-    return "\n".join(rows) + "\n"

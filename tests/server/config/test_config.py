@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from server.config.settings import ConfigError, Settings, parameter_table
+from server.config.settings import ConfigError, Settings
+from server.config.table import parameter_table
 
 ROOT = Path(__file__).resolve().parents[3]
 
