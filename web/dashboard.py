@@ -309,7 +309,7 @@ class Dashboard:
 
         @drive.on_click
         def _(ev: Any) -> None:
-            lim = _limits(rt)
+            lim = rt.settings.gait.params().limits()
             v, w = {"◀": (0.0, 1.0), "▲": (1.0, 0.0), "▼": (-1.0, 0.0), "▶": (0.0, -1.0), "■": (0.0, 0.0)}[ev.target.value]
             if v == 0 and w == 0:
                 self._set_drive(None)
@@ -497,10 +497,3 @@ class Dashboard:
                 next_t = time.monotonic()
                 delay = 0.0
             self._stop.wait(delay)
-
-
-def _limits(rt: Any) -> tuple[float, float]:
-    from server.service.api import teleop_limits
-
-    lim = teleop_limits(rt.settings)
-    return lim["speed"], lim["turn_rate"]

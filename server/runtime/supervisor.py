@@ -300,8 +300,7 @@ class Runtime:
 
     def limits(self) -> tuple[float, float]:
         """Largest forward speed [m/s] and turn rate [rad/s] the gait can do."""
-        T = self.gait.p.half_cycle_s
-        return self.gait.p.max_step_m / T, math.radians(self.gait.p.max_turn_deg) / T
+        return self.gait.p.limits()
 
     def teleop(self, speed_m_s: float, turn_rad_s: float) -> None:
         """Drive by hand; the command lapses after ``service.deadman_s`` without a new one."""

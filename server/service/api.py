@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import tempfile
 import time
 from pathlib import Path
@@ -92,13 +91,9 @@ class TerrainModelPath(_Body):
 
 
 def teleop_limits(settings: Settings) -> dict[str, float]:
-    """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do: its largest advance and yaw
-    per half cycle (gait.max_step_m, gait.max_turn_deg) over the nominal half-cycle duration."""
-    half = settings.gait.params().half_cycle_s
-    return {
-        "speed": settings.gait.max_step_m / half,
-        "turn_rate": math.radians(settings.gait.max_turn_deg) / half,
-    }
+    """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do (control's GaitParams.limits)."""
+    speed, turn_rate = settings.gait.params().limits()
+    return {"speed": speed, "turn_rate": turn_rate}
 
 
 def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, list[dict]]:

@@ -182,3 +182,11 @@ def test_neutral_stance_keeps_the_stride_reachable_with_the_foot_lifted():
     for leg in range(6):
         for f in (-7 / 6, 0, 1.5):
             geo.leg_ik(leg, feet[leg] + up + [f * a, 0, 0])  # raises if unreachable
+
+
+def test_limits_are_the_largest_step_and_yaw_per_nominal_half_cycle():
+    T = PARAMS.levelling_s + PARAMS.lift_s + PARAMS.forward_s + PARAMS.lift_height_m / PARAMS.down_speed_m_s
+    v, w = PARAMS.limits()
+    assert PARAMS.half_cycle_s == pytest.approx(T)
+    assert (v, w) == pytest.approx((PARAMS.max_step_m / T, np.deg2rad(PARAMS.max_turn_deg) / T))
+    assert GaitParams().limits()[1] == pytest.approx(0.163, abs=1e-3)  # the full turn rate of control/tactile.py
