@@ -18,7 +18,8 @@ import numpy as np
 from server.config.settings import Settings
 from server.robot.interfaces import Frame
 from server.robot.sim.world import World, load_world
-from server.runtime.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
+from control.fusion import ActiveController, Controller
+from server.runtime.snapshot import LoopStats, Mode, Snapshot, TrackPoint, VisionView
 
 FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
@@ -31,8 +32,8 @@ class FakeRuntime:
         self.calls: list[tuple] = []
         self._lock = threading.Lock()
         self._closed = threading.Event()
-        self.mode = "idle"
-        self.controller = "fused"
+        self.mode = Mode.IDLE
+        self.controller = Controller.FUSED
         self.running = False
         self.teleop_cmd = (0.0, 0.0)
         self._teleop_at = 0.0
@@ -65,15 +66,15 @@ class FakeRuntime:
             self.teleop_cmd = (0.0, 0.0)
 
     def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: unknown mode {mode!r} (known: {', '.join(MODES)})")
+        if mode not in tuple(Mode):
+            raise ValueError(f"mode: unknown mode {mode!r} (known: {', '.join(Mode)})")
         with self._lock:
             self.calls.append(("mode", mode))
             self.mode = mode
 
     def set_controller(self, controller: str) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller: unknown controller {controller!r} (known: {', '.join(CONTROLLERS)})")
+        if controller not in tuple(Controller):
+            raise ValueError(f"controller: unknown controller {controller!r} (known: {', '.join(Controller)})")
         with self._lock:
             self.calls.append(("controller", controller))
             self.controller = controller
@@ -180,9 +181,9 @@ class FakeRuntime:
             if self.teleop_cmd != (0.0, 0.0) and time.monotonic() - self._teleop_at > self.settings.service.deadman_s:
                 self.teleop_cmd = (0.0, 0.0)
             v, w = 0.0, 0.0
-            if self.running and self.mode == "teleop":
+            if self.running and self.mode == Mode.TELEOP:
                 v, w = self.teleop_cmd
-            elif self.running and self.mode == "autonomous":
+            elif self.running and self.mode == Mode.AUTONOMOUS:
                 v, w = self.settings.gait.default_speed_m_s, 0.05 * np.sin(self.t)
             self.pose[2] += w * dt
             self.pose[0] += v * dt * np.cos(self.pose[2])
@@ -191,7 +192,7 @@ class FakeRuntime:
             if self.running and self.ticks % 50 == 0:
                 self.cycle += 1
                 terrain = ("On", "Off_left", "On", "Off_right", "Off")[self.cycle % 5]
-                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", "visual" if self.cycle % 3 else "tactile"))
+                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", ActiveController.VISUAL if self.cycle % 3 else ActiveController.TACTILE))
                 self.track = self.track[-500:]
             if camera or self._last_view is None:
                 self.frame_index += 1
@@ -234,7 +235,7 @@ class FakeRuntime:
             mode=self.mode,
             controller=self.controller,
             running=self.running,
-            active_controller="visual",
+            active_controller=ActiveController.VISUAL,
             terrain="On",
             true_terrain="On" if self.is_sim else None,
             true_sub_terrain="asphalt" if self.is_sim else None,

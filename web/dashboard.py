@@ -25,7 +25,8 @@ import numpy as np
 
 from control.gait.kinematics import LegGeometry
 from server.learning.session import world_terrains
-from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
+from control.fusion import ActiveController, Controller
+from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -283,8 +284,8 @@ class Dashboard:
         with gui.add_folder("Controls"):
             b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
-            self._mode = gui.add_dropdown("Mode", list(MODES), initial_value=rt.snapshot().mode)
-            self._controller = gui.add_dropdown("Controller", list(CONTROLLERS), initial_value=rt.snapshot().controller)
+            self._mode = gui.add_dropdown("Mode", [m.value for m in Mode], initial_value=rt.snapshot().mode)
+            self._controller = gui.add_dropdown("Controller", [c.value for c in Controller], initial_value=rt.snapshot().controller)
             drive = gui.add_button_group("Teleop", ["◀", "▲", "■", "▼", "▶"], hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard")
         self._message = gui.add_markdown("")
 
@@ -450,7 +451,7 @@ class Dashboard:
                 (
                     snap.t,
                     snap.image_quality,
-                    1.0 if snap.active_controller == "tactile" else 0.0,
+                    1.0 if snap.active_controller == ActiveController.TACTILE else 0.0,
                     snap.steering[1],
                     snap.visual_steering[1],
                     snap.tactile_steering,

@@ -30,12 +30,13 @@ from typing import Any
 
 import numpy as np
 
+from control.fusion import ActiveController
 from server.runtime.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
 
 TERRAIN_LEVEL = {"On": 0.0, "Off_left": 1.0, "Off_right": -1.0, "Off": 2.0}
-CONTROLLER_LEVEL = {"visual": 0.0, "tactile": 1.0}
+CONTROLLER_LEVEL = {ActiveController.VISUAL: 0.0, ActiveController.TACTILE: 1.0}
 MAX_IMAGE_HZ = 10.0
 
 

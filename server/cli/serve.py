@@ -22,6 +22,7 @@ import time
 from typing import Any, Callable
 
 from server.config.settings import Settings
+from server.runtime.snapshot import Mode
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -315,7 +316,7 @@ def run_bench(args: argparse.Namespace) -> int:
 
         async def drive() -> None:
             links = await ready
-            rt.set_mode("autonomous")
+            rt.set_mode(Mode.AUTONOMOUS)
             rt.start()
             await asyncio.sleep(settings.gait.stand_s + 2.0)  # standing calibration, first cycles
             base = rt.snapshot().loops["gait"]

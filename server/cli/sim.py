@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from control.fusion import Controller
 from server.config.settings import Settings
 
 
@@ -176,7 +177,7 @@ def walk(args: argparse.Namespace) -> int:
 
 def register_follow(sim: argparse._SubParsersAction) -> None:
     f = sim.add_parser("follow", help="closed-loop road following in lockstep: visual, tactile or fused")
-    f.add_argument("--controller", choices=["visual", "tactile", "fused"], required=True)
+    f.add_argument("--controller", choices=[c.value for c in Controller], required=True)
     f.add_argument("--scenario", help="shipped scenario name (lid, false-positive) or scenario TOML file")
     f.add_argument("--world", help="shipped world name or world TOML file (default: the scenario's)")
     f.add_argument("--seconds", type=float, default=None, help="simulated time [s] (default: the scenario's, else 120)")

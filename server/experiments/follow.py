@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from control.fusion import Controller
 from server.config.settings import Settings
 from server.runtime.supervisor import Runtime
 from server.experiments.scenario import Scenario
@@ -42,7 +43,7 @@ def follow(
         raise ValueError(f"--seconds must be a positive number, got {seconds}")
     # Tactile following is blind: no camera is rendered at all (and the run is much faster).
     rt = Runtime.for_sim(
-        world_src, settings, lockstep=True, seed=seed, terrain_model=model, start=start, camera=controller != "tactile"
+        world_src, settings, lockstep=True, seed=seed, terrain_model=model, start=start, camera=controller != Controller.TACTILE
     )
     x0, y0, _ = rt.backend.sim.pose()
     rt.set_controller(controller)

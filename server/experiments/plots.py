@@ -8,9 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
+from control.fusion import ActiveController
+
 #: Fig. 5.12a colours: On blue, Off red, Off_left orange, Off_right green.
 TERRAIN_COLOURS = {"On": "#1f5fd6", "Off": "#d62728", "Off_left": "#ff8c1a", "Off_right": "#2ca02c"}
-CONTROLLER_COLOURS = {"visual": "#dfe9f7", "tactile": "#f7e3d9"}
+CONTROLLER_COLOURS = {ActiveController.VISUAL: "#dfe9f7", ActiveController.TACTILE: "#f7e3d9"}
 TERRAIN_LEVELS = ["Off_right", "On", "Off_left", "Off"]
 
 

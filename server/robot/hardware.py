@@ -201,6 +201,7 @@ def runtime_for_serial(port: str | None, settings: Settings | None = None, camer
     vision loop (not run without a camera), would otherwise wait for a frame that never comes.
     """
     from server.runtime.clock import LiveClock
+    from control.fusion import Controller
     from server.runtime.supervisor import Runtime, load_terrain_model
 
     settings = settings or Settings()
@@ -209,7 +210,7 @@ def runtime_for_serial(port: str | None, settings: Settings | None = None, camer
     try:
         rt = Runtime(backend, settings, LiveClock(), terrain_model=model)
         if backend.camera is None:
-            rt.set_controller("tactile")
+            rt.set_controller(Controller.TACTILE)
         return rt
     except BaseException:
         backend.close()

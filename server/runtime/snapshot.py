@@ -8,13 +8,20 @@ never written again after publication.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
 from server.robot.interfaces import Frame
 
-MODES = ("idle", "teleop", "autonomous", "learning")
-CONTROLLERS = ("visual", "tactile", "fused")
+
+class Mode(StrEnum):
+    """What the runtime is doing; the values are the names in REST and JSON."""
+
+    IDLE = "idle"
+    TELEOP = "teleop"
+    AUTONOMOUS = "autonomous"
+    LEARNING = "learning"
 
 
 @dataclass(frozen=True)
@@ -66,8 +73,8 @@ class Snapshot:
     wall: float  # time.time() at publication
     backend: str  # "sim" or "serial"
     world: str | None
-    mode: str  # one of MODES
-    controller: str  # one of CONTROLLERS: what autonomous mode uses
+    mode: str  # a Mode
+    controller: str  # a control.fusion.Controller: what autonomous mode uses
     running: bool  # the gait is walking (not halted)
     active_controller: str  # "visual" or "tactile": who steers now (fused: the switch's choice)
     terrain: str  # predicted class (On until enough data)

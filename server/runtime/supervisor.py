@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from control.fusion import ActiveController, FusionSwitch
+from control.fusion import ActiveController, Controller, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from perception.records import PHASES, GaitCycle
 from control.gait.tripod import Stage, TripodGait
@@ -47,7 +47,7 @@ from server.learning.session import LEARNING_ACTIONS, LearningSession, default_o
 from server.runtime.lockstep import summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
-from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, LoopStats, Snapshot, TrackPoint, VisionView
+from server.runtime.snapshot import TRACK_POINTS, LoopStats, Mode, Snapshot, TrackPoint, VisionView
 
 DEFAULT_TERRAIN_MODEL = MODELS_DIR / "terrain_default.skops"
 #: Image-quality Gaussians of the simulated camera (§4.4.1); the real camera's are the default one's.
@@ -178,8 +178,8 @@ class Runtime:
         self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
         self.terrain_model = terrain_model
-        self.mode = "idle"
-        self.controller = "fused"
+        self.mode = Mode.IDLE
+        self.controller = Controller.FUSED
         self.rows: list[CycleRow] = []
         self.switches = 0
         self._lock = threading.Lock()
@@ -256,8 +256,8 @@ class Runtime:
     def start(self) -> None:
         """Walk (in the current mode); from idle, autonomous mode is taken."""
         def apply() -> None:
-            if self.mode == "idle":
-                self.mode = "autonomous"
+            if self.mode == Mode.IDLE:
+                self.mode = Mode.AUTONOMOUS
             self.gait.resume()
             self._log(f"start ({self.mode}, {self.controller})")
 
@@ -267,29 +267,29 @@ class Runtime:
         """Halt the gait at the next tick (goals frozen), and go idle."""
         def apply() -> None:
             self.gait.halt()
-            self.mode = "idle"
+            self.mode = Mode.IDLE
             self._teleop = (0.0, 0.0, -math.inf)
             self._log("stop")
 
         self._submit(apply)
 
     def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
-        if mode == "learning" and (self.learning is None or self.learning.wizard.finished):
+        if mode not in tuple(Mode):
+            raise ValueError(f"mode: must be one of {', '.join(Mode)}, got {mode!r}")
+        if mode == Mode.LEARNING and (self.learning is None or self.learning.wizard.finished):
             raise ValueError("mode: learning needs a wizard session: start one with POST /api/learning/start")
 
         def apply() -> None:
             self.mode = mode
-            if mode != "idle":
+            if mode != Mode.IDLE:
                 self.gait.resume()
             self._log(f"mode {mode}")
 
         self._submit(apply)
 
     def set_controller(self, controller: str) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+        if controller not in tuple(Controller):
+            raise ValueError(f"controller: must be one of {', '.join(Controller)}, got {controller!r}")
 
         def apply() -> None:
             self.controller = controller
@@ -313,10 +313,10 @@ class Runtime:
 
         def apply() -> None:
             self._teleop = (float(speed_m_s), float(turn_rad_s), self.clock.now())
-            if self.mode == "learning":  # the manual drive of the wizard: it decides when to walk
+            if self.mode == Mode.LEARNING:  # the manual drive of the wizard: it decides when to walk
                 return
-            if self.mode != "teleop":
-                self.mode = "teleop"
+            if self.mode != Mode.TELEOP:
+                self.mode = Mode.TELEOP
             self.gait.resume()
 
         self._submit(apply)
@@ -394,7 +394,7 @@ class Runtime:
             self.learning = session  # the wizard answers at once; the robot follows at the next tick
 
         def apply() -> None:
-            self.mode = "learning"
+            self.mode = Mode.LEARNING
             self.gait.resume()
             self._log(f"learning: {', '.join(plan.terrains)}, {plan.cycles} cycles each, {plan.drive}, into {out_dir}")
 
@@ -435,8 +435,8 @@ class Runtime:
             s.cancel()
 
             def idle() -> None:
-                if self.mode == "learning":
-                    self.mode = "idle"
+                if self.mode == Mode.LEARNING:
+                    self.mode = Mode.IDLE
                 self._log("learning cancelled")
 
             self._submit(idle)
@@ -453,8 +453,8 @@ class Runtime:
         def apply() -> None:
             self.terrain_model = model
             self.window.clear()
-            if self.mode == "learning":
-                self.mode = "idle"
+            if self.mode == Mode.LEARNING:
+                self.mode = Mode.IDLE
             self._log(f"learning: {session.wizard.message}")
 
         self._submit(apply)
@@ -478,7 +478,7 @@ class Runtime:
         """The path-search mode vision follows: the learnt terrain's while the semi-autonomous
         wizard walks (server/learning/session.py), else None (the road, as set)."""
         s = self.learning
-        if self.mode != "learning" or s is None or s.plan.drive != "semi-autonomous" or not s.walking:
+        if self.mode != Mode.LEARNING or s is None or s.plan.drive != "semi-autonomous" or not s.walking:
             return None
         return s.search_modes[s.wizard.terrain]
 
@@ -607,15 +607,15 @@ class Runtime:
             self.backend.camera.set_fault(None)
             self._fault_until = None
             self._log("fault cleared")
-        if self.mode == "teleop":
+        if self.mode == Mode.TELEOP:
             self._steer = self._teleop_command(t)
             self.gait.command(*self._steer)
-        elif self.mode == "idle":
+        elif self.mode == Mode.IDLE:
             self._steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)
-        elif self.mode == "learning":
+        elif self.mode == Mode.LEARNING:
             self._learning_command(t)
-        elif self.mode == "autonomous" and self.gait.phase is None:
+        elif self.mode == Mode.AUTONOMOUS and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             self._command_cycle(*self._command_for_next_cycle())
         need = self.gait.reads_needed()
@@ -666,7 +666,7 @@ class Runtime:
                 self._log(f"features: {e}")
         self.tactile.update(predicted)
         decision = self.switch.update(self._quality, self.tactile)
-        if decision.switched and self.controller == "fused":
+        if decision.switched and self.controller == Controller.FUSED:
             self.switches += 1
             self._log(f"switch to {decision.active.value}: {decision.reason}")
         truth = self._truth_of_cycle()
@@ -691,7 +691,7 @@ class Runtime:
         )
         self.rows.append(row)
         session = self.learning
-        if self.mode == "learning" and session is not None and self._classify_next and not first and cycle.index > self._learning_from:
+        if self.mode == Mode.LEARNING and session is not None and self._classify_next and not first and cycle.index > self._learning_from:
             meta = {"drive": session.plan.drive, "true_class": row.true_class, "true_sub_terrain": row.true_sub_terrain}
             try:  # an fsync'ed line: off the event loop when live
                 if await self._call(session.record, cycle, meta):
@@ -699,7 +699,7 @@ class Runtime:
             except (OSError, ValueError) as e:  # a full disk, a cycle that will not encode: stop, keep what was written
                 self._log(f"learning: cannot write the cycle ({e}); cancelled")
                 session.cancel()
-                self.mode = "idle"
+                self.mode = Mode.IDLE
         if pose is not None:
             self._track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
 
@@ -708,7 +708,7 @@ class Runtime:
         return summarise_truth(ticks) if ticks else None
 
     def active_controller(self) -> str:
-        if self.controller == "fused":
+        if self.controller == Controller.FUSED:
             return self.switch.active.value
         return self.controller
 
@@ -793,7 +793,7 @@ class Runtime:
                 method=res.method,
             )
         decision = self.switch.update(self._quality, self.tactile)
-        if decision.switched and self.controller == "fused":
+        if decision.switched and self.controller == Controller.FUSED:
             self.switches += 1
             self._log(f"switch to {decision.active.value}: {decision.reason}")
 

@@ -30,13 +30,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from server.resources import STATIC_DIR as _STATIC_DIR
 from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS
-from server.runtime.snapshot import CONTROLLERS, MODES
+from control.fusion import Controller
+from server.runtime.snapshot import Mode
 
 STATIC_DIR = _STATIC_DIR
 FAULT_KINDS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
-Mode = Literal[MODES]  # type: ignore[valid-type]
-Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
+ModeName = Literal[tuple(m.value for m in Mode)]  # type: ignore[valid-type]
+ControllerName = Literal[tuple(c.value for c in Controller)]  # type: ignore[valid-type]
 FaultKind = Literal[FAULT_KINDS]  # type: ignore[valid-type]
 
 
@@ -45,11 +46,11 @@ class _Body(BaseModel):
 
 
 class ModeBody(_Body):
-    mode: Mode = Field(description="idle | teleop | autonomous | learning")
+    mode: ModeName = Field(description="idle | teleop | autonomous | learning")
 
 
 class ControllerBody(_Body):
-    controller: Controller = Field(description="visual | tactile | fused: what autonomous mode steers with")
+    controller: ControllerName = Field(description="visual | tactile | fused: what autonomous mode steers with")
 
 
 class TeleopBody(_Body):
@@ -173,8 +174,8 @@ def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir:
         return {
             "backend": "sim" if runtime.is_sim else "serial",
             "world": getattr(runtime.world, "name", None),
-            "modes": list(MODES),
-            "controllers": list(CONTROLLERS),
+            "modes": [m.value for m in Mode],
+            "controllers": [c.value for c in Controller],
             "faults": list(FAULT_KINDS) if runtime.is_sim else [],
             "teleop_limits": teleop_limits(s),
             "deadman_s": s.service.deadman_s,
