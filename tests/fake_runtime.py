@@ -16,12 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from server.config.settings import Settings
-from server.robot.interfaces import Frame
+from server.robot.interfaces import CameraFault, Frame
 from server.robot.sim.world import World, load_world
 from control.fusion import ActiveController, Controller
 from server.runtime.snapshot import LoopStats, Mode, Snapshot, TrackPoint, VisionView
-
-FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
 
 class FakeRuntime:
@@ -130,8 +128,8 @@ class FakeRuntime:
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
         if not self.is_sim:
             raise ValueError("fault: only in simulation")
-        if kind is not None and kind not in FAULTS:
-            raise ValueError(f"kind: unknown fault {kind!r} (known: {', '.join(FAULTS)})")
+        if kind is not None and kind not in tuple(CameraFault):
+            raise ValueError(f"kind: unknown fault {kind!r} (known: {', '.join(CameraFault)})")
         if seconds is not None and not (seconds > 0):
             raise ValueError("seconds: must be > 0")
         with self._lock:
@@ -211,13 +209,13 @@ class FakeRuntime:
         road = np.abs(cols[None, :] - centre) < half
         img[road] = (90, 90, 95)
         img[: h // 3] = (150, 190, 230)
-        if "lens_covered" in self.faults or "darkness" in self.faults:
+        if CameraFault.LENS_COVERED in self.faults or CameraFault.DARKNESS in self.faults:
             img[:] = 5
         mask = road.astype(np.uint8)
         mask[: h // 3] = 0
         path_rows = np.arange(h // 2, h, 4)
         centers = np.full(len(path_rows), centre)
-        q = 0.0 if "lens_covered" in self.faults else 0.8
+        q = 0.0 if CameraFault.LENS_COVERED in self.faults else 0.8
         frame = Frame(rgb=img, t=self.t, index=k)
         vision = VisionView(k, self.t, mask, (img[..., 0] // 2).astype(np.uint8), path_rows, centers, 0.01 * np.sin(k / 10.0), 0.045, q, "intrinsic")
         return frame, vision

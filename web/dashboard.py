@@ -26,6 +26,7 @@ import numpy as np
 from control.gait.kinematics import LegGeometry
 from server.learning.session import world_terrains
 from control.fusion import ActiveController, Controller
+from server.robot.interfaces import CameraFault
 from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot
 
 log = logging.getLogger(__name__)
@@ -39,7 +40,6 @@ TERRAIN_COLOURS: dict[str, tuple[int, int, int]] = {
 }
 #: Levels of the terrain classes in the time series (as Fig. 5.12b: On in the middle).
 TERRAIN_LEVEL = {"On": 0.0, "Off_left": 1.0, "Off_right": -1.0, "Off": 2.0}
-FAULT_CHOICES = ("lens_covered", "darkness", "overexposure", "no_frames")
 PUSH_DEG = 30.0
 _XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not a date
 
@@ -320,7 +320,7 @@ class Dashboard:
 
         if getattr(rt, "is_sim", False):
             with gui.add_folder("Simulation", expand_by_default=False):
-                fault = gui.add_dropdown("Fault", list(FAULT_CHOICES), initial_value="lens_covered")
+                fault = gui.add_dropdown("Fault", [f.value for f in CameraFault], initial_value=CameraFault.LENS_COVERED.value)
                 secs = gui.add_number("Seconds (0 = until cleared)", 0.0, min=0.0, max=600.0, step=1.0)
                 b_fault = gui.add_button("Inject fault", color="orange")
                 b_clear = gui.add_button("Clear faults")

@@ -33,7 +33,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from server.resources import SCENARIOS_DIR as _SCENARIOS_DIR
-from server.robot.sim.camera import FAULTS
+from server.robot.interfaces import CameraFault
 from server.robot.sim.world import World, WorldError, load_world, read_toml, world_from_dict
 
 SCENARIOS_DIR = _SCENARIOS_DIR  # re-exported: tests and the CLI list it
@@ -64,8 +64,8 @@ class Event(_Model):
     @model_validator(mode="after")
     def _fields_of_kind(self) -> "Event":
         if self.kind == "fault":
-            if self.fault not in FAULTS:
-                raise ValueError(f"fault: must be one of {', '.join(FAULTS)}, got {self.fault!r}")
+            if self.fault not in tuple(CameraFault):
+                raise ValueError(f"fault: must be one of {', '.join(CameraFault)}, got {self.fault!r}")
         elif self.fault is not None or self.duration_s is not None:
             raise ValueError(f"fault/duration_s: only for kind 'fault', not {self.kind!r}")
         if self.kind == "push":

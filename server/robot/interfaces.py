@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -22,6 +23,15 @@ class ServoReading:
     position: int  # ticks, 0..1023
     load: int  # signed, -1023..1023 (AX-12A: 10 bits + direction bit), positive = CCW
     t: float  # seconds, on the robot's clock, when the value was sampled
+
+
+class CameraFault(StrEnum):
+    """The faults the simulated camera can be given (fusion experiments); the names REST and scenario files use."""
+
+    LENS_COVERED = "lens_covered"  # black
+    DARKNESS = "darkness"
+    OVEREXPOSURE = "overexposure"
+    NO_FRAMES = "no_frames"  # the camera stops delivering
 
 
 class ServoBusError(RuntimeError):

@@ -45,7 +45,7 @@ from server.runtime.clock import Clock, LiveClock, LockstepClock
 from server.config.settings import ConfigError, Settings
 from server.learning.session import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
 from server.runtime.lockstep import summarise_truth
-from server.robot.interfaces import Frame, ServoBus, ServoBusError
+from server.robot.interfaces import CameraFault, Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
 from server.runtime.snapshot import TRACK_POINTS, LoopStats, Mode, Snapshot, TrackPoint, VisionView
 
@@ -488,11 +488,9 @@ class Runtime:
 
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
         """Sim camera fault (lens_covered, darkness, overexposure, no_frames), None clears it."""
-        from server.robot.sim.camera import FAULTS
-
         self._need_sim("fault")
-        if kind is not None and kind not in FAULTS:
-            raise ValueError(f"fault: must be one of {', '.join(FAULTS)} or null, got {kind!r}")
+        if kind is not None and kind not in tuple(CameraFault):
+            raise ValueError(f"fault: must be one of {', '.join(CameraFault)} or null, got {kind!r}")
         if seconds is not None and not (isinstance(seconds, (int, float)) and seconds > 0 and math.isfinite(seconds)):
             raise ValueError(f"seconds: must be a positive number, got {seconds!r}")
 

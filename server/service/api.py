@@ -31,14 +31,14 @@ from server.resources import STATIC_DIR as _STATIC_DIR
 from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS
 from control.fusion import Controller
+from server.robot.interfaces import CameraFault
 from server.runtime.snapshot import Mode
 
 STATIC_DIR = _STATIC_DIR
-FAULT_KINDS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
 ModeName = Literal[tuple(m.value for m in Mode)]  # type: ignore[valid-type]
 ControllerName = Literal[tuple(c.value for c in Controller)]  # type: ignore[valid-type]
-FaultKind = Literal[FAULT_KINDS]  # type: ignore[valid-type]
+FaultKind = Literal[tuple(f.value for f in CameraFault)]  # type: ignore[valid-type]
 
 
 class _Body(BaseModel):
@@ -176,7 +176,7 @@ def create_app(runtime: Any, *, links: dict[str, str] | None = None, static_dir:
             "world": getattr(runtime.world, "name", None),
             "modes": [m.value for m in Mode],
             "controllers": [c.value for c in Controller],
-            "faults": list(FAULT_KINDS) if runtime.is_sim else [],
+            "faults": [f.value for f in CameraFault] if runtime.is_sim else [],
             "teleop_limits": teleop_limits(s),
             "deadman_s": s.service.deadman_s,
             "links": app.state.links,

@@ -7,8 +7,8 @@ and a private MjData; callers hand it a copy of the robot's state (qpos, time). 
 - live: ``submit(qpos, t)`` queues the newest state and returns at once; the frame shows up in
   ``latest()``. A slow renderer drops states, never the caller's time.
 
-Faults (sim only, for the fusion experiments): ``lens_covered`` (black), ``darkness``,
-``overexposure`` and ``no_frames`` (the camera stops delivering).
+Faults (sim only, for the fusion experiments): the kinds of ``server.robot.interfaces.CameraFault``,
+``lens_covered`` (black), ``darkness``, ``overexposure`` and ``no_frames`` (the camera stops delivering).
 """
 
 from __future__ import annotations
@@ -20,24 +20,22 @@ from concurrent.futures import Future
 import mujoco
 import numpy as np
 
-from server.robot.interfaces import Camera, Frame
-
-FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
+from server.robot.interfaces import Camera, CameraFault, Frame
 
 
 def apply_fault(rgb: np.ndarray, fault: str | None, rng: np.random.Generator) -> np.ndarray:
     """The image as the fault makes it (the camera's own noise kept)."""
-    if fault is None or fault == "no_frames":
+    if fault is None or fault == CameraFault.NO_FRAMES:
         return rgb
     img = rgb.astype(np.float32)
-    if fault == "lens_covered":
+    if fault == CameraFault.LENS_COVERED:
         img = rng.normal(4.0, 1.5, img.shape)
-    elif fault == "darkness":
+    elif fault == CameraFault.DARKNESS:
         img = img * 0.07 + rng.normal(0.0, 1.5, img.shape)
-    elif fault == "overexposure":
+    elif fault == CameraFault.OVEREXPOSURE:
         img = img * 4.0 + 140.0
     else:
-        raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(FAULTS)})")
+        raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(CameraFault)})")
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
@@ -64,8 +62,8 @@ class SimCamera(Camera):
 
     # -- API ------------------------------------------------------------------------------------
     def set_fault(self, fault: str | None) -> None:
-        if fault is not None and fault not in FAULTS:
-            raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(FAULTS)})")
+        if fault is not None and fault not in tuple(CameraFault):
+            raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(CameraFault)})")
         self.fault = fault
 
     def latest(self) -> Frame | None:
@@ -126,7 +124,7 @@ class SimCamera(Camera):
                     r.update_scene(data, camera=cam)
                     fut.set_result(r.render().copy())
                     continue
-                if self.fault == "no_frames":
+                if self.fault == CameraFault.NO_FRAMES:
                     if fut:
                         fut.set_result(None)
                     continue

@@ -207,8 +207,8 @@ def test_websocket_stream(client, rt):
     assert b["t"] > a["t"]
 
 
-def test_fault_kinds_match_the_simulated_camera():
-    from server.service.api import FAULT_KINDS
-    from server.robot.sim.camera import FAULTS
+def test_fault_kinds_are_the_camera_faults(client):
+    from server.robot.interfaces import CameraFault
 
-    assert set(FAULT_KINDS) == set(FAULTS)
+    faults = client.get("/api/info").json()["faults"]
+    assert faults == [f.value for f in CameraFault] == ["lens_covered", "darkness", "overexposure", "no_frames"]
