@@ -5,7 +5,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 
+from control.fusion import FusionParams
+from control.gait.tripod import GaitParams
+from control.params import parameters
+from control.tactile import TactileParams
 from server.config.settings import ConfigError, Settings
 from server.config.table import parameter_table
 
@@ -69,3 +74,52 @@ def test_cli_config_error_is_one_line(tmp_path):
     f.write_text("[tactile]\nkp = 'x'\n")
     r = subprocess.run([sys.executable, "-m", "server.cli.main", "--config", str(f), "config", "show"], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "tactile.kp" in r.stderr
+
+
+#: The settings sections built from control's parameter dataclasses (control/params.py).
+PARAM_SECTIONS = [("gait", GaitParams), ("tactile", TactileParams), ("fusion", FusionParams)]
+_SCHEMA_BOUNDS = {"gt": "exclusiveMinimum", "ge": "minimum", "lt": "exclusiveMaximum", "le": "maximum"}
+
+
+@pytest.mark.parametrize("section, params_cls", PARAM_SECTIONS)
+def test_sections_are_controls_parameter_dataclasses(section, params_cls):
+    s = getattr(Settings(), section)
+    assert s.params() == params_cls()  # same defaults
+    props = type(s).model_json_schema()["properties"]
+    names = [f.name for f in parameters(params_cls)]
+    assert list(type(s).model_fields)[: len(names)] == names
+    for f in parameters(params_cls):
+        sf = type(s).model_fields[f.name]
+        assert sf.default == f.default and sf.description == f.metadata["description"]
+        bounds = {k: props[f.name][v] for k, v in _SCHEMA_BOUNDS.items() if v in props[f.name]}
+        assert bounds == f.metadata["bounds"], f"{section}.{f.name}"
+    extra = set(type(s).model_fields) - set(names)
+    assert extra == ({"default_speed_m_s"} if section == "gait" else set())
+
+
+def _out_of_bounds() -> list:
+    out = []
+    for section, params_cls in PARAM_SECTIONS:
+        for f in parameters(params_cls):
+            for bound, v in f.metadata["bounds"].items():
+                out.append((section, f.name, {"gt": v, "ge": v - 1, "lt": v, "le": v + 1}[bound]))
+    return out
+
+
+@pytest.mark.parametrize("section, name, value", _out_of_bounds())
+def test_an_out_of_bounds_parameter_is_refused_naming_the_field(section, name, value, tmp_path):
+    with pytest.raises(ConfigError, match=rf"environment: {section}\.{name}: "):
+        Settings.load(None, **{section: {name: value}})
+    f = tmp_path / "p.toml"
+    f.write_text(f"[{section}]\n{name} = {value!r}\n")
+    with pytest.raises(ConfigError, match=rf"{section}\.{name}: "):
+        Settings.load(f)
+    s = Settings()
+    with pytest.raises(ValidationError, match=name):
+        setattr(getattr(s, section), name, value)  # validate_assignment
+    assert getattr(s, section).params() == dict(PARAM_SECTIONS)[section]()  # unchanged
+
+
+def test_sections_forbid_unknown_fields():
+    with pytest.raises(ConfigError, match="gait.max_stride"):
+        Settings.load(None, gait={"max_stride": 1.0})
