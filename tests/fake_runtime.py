@@ -190,7 +190,8 @@ class FakeRuntime:
             if self.running and self.ticks % 50 == 0:
                 self.cycle += 1
                 terrain = ("On", "Off_left", "On", "Off_right", "Off")[self.cycle % 5]
-                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", ActiveController.VISUAL if self.cycle % 3 else ActiveController.TACTILE))
+                active = ActiveController.VISUAL if self.cycle % 3 else ActiveController.TACTILE
+                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", active))
                 self.track = self.track[-500:]
             if camera or self._last_view is None:
                 self.frame_index += 1

@@ -285,7 +285,9 @@ class Dashboard:
             b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
             self._mode = gui.add_dropdown("Mode", [m.value for m in Mode], initial_value=rt.snapshot().mode)
-            self._controller = gui.add_dropdown("Controller", [c.value for c in Controller], initial_value=rt.snapshot().controller)
+            self._controller = gui.add_dropdown(
+                "Controller", [c.value for c in Controller], initial_value=rt.snapshot().controller
+            )
             drive = gui.add_button_group("Teleop", ["◀", "▲", "■", "▼", "▶"], hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard")
         self._message = gui.add_markdown("")
 
@@ -320,7 +322,9 @@ class Dashboard:
 
         if getattr(rt, "is_sim", False):
             with gui.add_folder("Simulation", expand_by_default=False):
-                fault = gui.add_dropdown("Fault", [f.value for f in CameraFault], initial_value=CameraFault.LENS_COVERED.value)
+                fault = gui.add_dropdown(
+                    "Fault", [f.value for f in CameraFault], initial_value=CameraFault.LENS_COVERED.value
+                )
                 secs = gui.add_number("Seconds (0 = until cleared)", 0.0, min=0.0, max=600.0, step=1.0)
                 b_fault = gui.add_button("Inject fault", color="orange")
                 b_clear = gui.add_button("Clear faults")

@@ -2,14 +2,13 @@
 
 Each field carries its unit and, where one applies, the seed's equation or section in its
 description; ``hexroad config table`` (server/config/table.py) prints them as the reference table
-of docs/parameters.md.
-The sections gait, tactile and fusion take their parameters (default, bounds, description) from
-control's dataclasses GaitParams, TactileParams and FusionParams, which declare them once;
-``section.params()`` gives control's object.
+of docs/parameters.md. The sections gait, tactile and fusion take their parameters (default,
+bounds, description) from control's dataclasses GaitParams, TactileParams and FusionParams, which
+declare them once (control/params.py); ``section.params()`` gives control's object.
 
 Sources, highest priority first: keyword arguments, environment variables
 (``HEXROAD_<SECTION>__<FIELD>``, e.g. ``HEXROAD_TACTILE__KP=0.4``), a TOML file
-(``Settings.load(path)`` or ``HEXROAD_CONFIG=path``), then the defaults below.
+(``Settings.load(path)`` or ``HEXROAD_CONFIG=path``), then the defaults (below, or control's).
 """
 
 from __future__ import annotations

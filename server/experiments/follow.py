@@ -43,7 +43,8 @@ def follow(
         raise ValueError(f"--seconds must be a positive number, got {seconds}")
     # Tactile following is blind: no camera is rendered at all (and the run is much faster).
     rt = Runtime.for_sim(
-        world_src, settings, lockstep=True, seed=seed, terrain_model=model, start=start, camera=controller != Controller.TACTILE
+        world_src, settings, lockstep=True, seed=seed, terrain_model=model, start=start,
+        camera=controller != Controller.TACTILE,
     )
     x0, y0, _ = rt.backend.sim.pose()
     rt.set_controller(controller)
