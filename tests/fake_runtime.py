@@ -17,11 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from server.config.settings import Settings
-from server.robot.interfaces import Frame
+from server.robot.interfaces import CameraFault, Frame
 from server.robot.sim.world import World, load_world
-from server.runtime.snapshot import CONTROLLERS, MODES, LoopStats, Snapshot, TrackPoint, VisionView
-
-from server.robot.interfaces import FAULT_KINDS as FAULTS
+from control.fusion import ActiveController, Controller
+from server.runtime.snapshot import LoopStats, Mode, Snapshot, TrackPoint, VisionView
 
 
 class FakeRuntime:
@@ -32,8 +31,8 @@ class FakeRuntime:
         self.calls: list[tuple] = []
         self._lock = threading.Lock()
         self._closed = threading.Event()
-        self.mode = "idle"
-        self.controller = "fused"
+        self.mode = Mode.IDLE
+        self.controller = Controller.FUSED
         self.running = False
         self.teleop_cmd = (0.0, 0.0)
         self._teleop_at = 0.0
@@ -74,15 +73,15 @@ class FakeRuntime:
             self.teleop_cmd = (0.0, 0.0)
 
     def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: unknown mode {mode!r} (known: {', '.join(MODES)})")
+        if mode not in tuple(Mode):
+            raise ValueError(f"mode: unknown mode {mode!r} (known: {', '.join(Mode)})")
         with self._lock:
             self.calls.append(("mode", mode))
             self.mode = mode
 
     def set_controller(self, controller: str) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller: unknown controller {controller!r} (known: {', '.join(CONTROLLERS)})")
+        if controller not in tuple(Controller):
+            raise ValueError(f"controller: unknown controller {controller!r} (known: {', '.join(Controller)})")
         with self._lock:
             self.calls.append(("controller", controller))
             self.controller = controller
@@ -138,8 +137,8 @@ class FakeRuntime:
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
         if not self.is_sim:
             raise ValueError("fault: only in simulation")
-        if kind is not None and kind not in FAULTS:
-            raise ValueError(f"kind: unknown fault {kind!r} (known: {', '.join(FAULTS)})")
+        if kind is not None and kind not in tuple(CameraFault):
+            raise ValueError(f"kind: unknown fault {kind!r} (known: {', '.join(CameraFault)})")
         if seconds is not None and not (seconds > 0):
             raise ValueError("seconds: must be > 0")
         with self._lock:
@@ -197,9 +196,9 @@ class FakeRuntime:
             if self.teleop_cmd != (0.0, 0.0) and time.monotonic() - self._teleop_at > self.settings.service.deadman_s:
                 self.teleop_cmd = (0.0, 0.0)
             v, w = 0.0, 0.0
-            if self.running and self.mode == "teleop":
+            if self.running and self.mode == Mode.TELEOP:
                 v, w = self.teleop_cmd
-            elif self.running and self.mode == "autonomous":
+            elif self.running and self.mode == Mode.AUTONOMOUS:
                 v, w = self.settings.gait.default_speed_m_s, 0.05 * np.sin(self.t)
             self.pose[2] += w * dt
             self.pose[0] += v * dt * np.cos(self.pose[2])
@@ -208,7 +207,8 @@ class FakeRuntime:
             if self.running and self.ticks % 50 == 0:
                 self.cycle += 1
                 terrain = ("On", "Off_left", "On", "Off_right", "Off")[self.cycle % 5]
-                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", "visual" if self.cycle % 3 else "tactile"))
+                active = ActiveController.VISUAL if self.cycle % 3 else ActiveController.TACTILE
+                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", active))
                 self.track = self.track[-500:]
             if camera or self._last_view is None:
                 self.frame_index += 1
@@ -227,13 +227,13 @@ class FakeRuntime:
         road = np.abs(cols[None, :] - centre) < half
         img[road] = (90, 90, 95)
         img[: h // 3] = (150, 190, 230)
-        if "lens_covered" in self.faults or "darkness" in self.faults:
+        if CameraFault.LENS_COVERED in self.faults or CameraFault.DARKNESS in self.faults:
             img[:] = 5
         mask = road.astype(np.uint8)
         mask[: h // 3] = 0
         path_rows = np.arange(h // 2, h, 4)
         centers = np.full(len(path_rows), centre)
-        q = 0.0 if "lens_covered" in self.faults else 0.8
+        q = 0.0 if CameraFault.LENS_COVERED in self.faults else 0.8
         frame = Frame(rgb=img, t=self.t, index=k)
         vision = VisionView(k, self.t, mask, (img[..., 0] // 2).astype(np.uint8), path_rows, centers, 0.01 * np.sin(k / 10.0), 0.045, q, "intrinsic")
         return frame, vision
@@ -251,7 +251,7 @@ class FakeRuntime:
             mode=self.mode,
             controller=self.controller,
             running=self.running,
-            active_controller="visual",
+            active_controller=ActiveController.VISUAL,
             terrain="On",
             true_terrain="On" if self.is_sim else None,
             true_sub_terrain="asphalt" if self.is_sim else None,

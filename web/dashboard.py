@@ -25,8 +25,10 @@ import numpy as np
 
 from control.gait.kinematics import LegGeometry
 from server.learning.session import world_terrains
+from control.fusion import ActiveController, Controller
+from server.robot.interfaces import CameraFault
 from server.runtime.interface import RuntimeInterface
-from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, Snapshot
+from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +41,6 @@ TERRAIN_COLOURS: dict[str, tuple[int, int, int]] = {
 }
 #: Levels of the terrain classes in the time series (as Fig. 5.12b: On in the middle).
 TERRAIN_LEVEL = {"On": 0.0, "Off_left": 1.0, "Off_right": -1.0, "Off": 2.0}
-FAULT_CHOICES = ("lens_covered", "darkness", "overexposure", "no_frames")
 PUSH_DEG = 30.0
 _XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not a date
 
@@ -284,8 +285,10 @@ class Dashboard:
         with gui.add_folder("Controls"):
             b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
-            self._mode = gui.add_dropdown("Mode", list(MODES), initial_value=rt.snapshot().mode)
-            self._controller = gui.add_dropdown("Controller", list(CONTROLLERS), initial_value=rt.snapshot().controller)
+            self._mode = gui.add_dropdown("Mode", [m.value for m in Mode], initial_value=rt.snapshot().mode)
+            self._controller = gui.add_dropdown(
+                "Controller", [c.value for c in Controller], initial_value=rt.snapshot().controller
+            )
             drive = gui.add_button_group("Teleop", ["◀", "▲", "■", "▼", "▶"], hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard")
         self._message = gui.add_markdown("")
 
@@ -310,7 +313,7 @@ class Dashboard:
 
         @drive.on_click
         def _(ev: Any) -> None:
-            lim = _limits(rt)
+            lim = rt.settings.gait.params().limits()
             v, w = {"◀": (0.0, 1.0), "▲": (1.0, 0.0), "▼": (-1.0, 0.0), "▶": (0.0, -1.0), "■": (0.0, 0.0)}[ev.target.value]
             if v == 0 and w == 0:
                 self._set_drive(None)
@@ -320,7 +323,9 @@ class Dashboard:
 
         if getattr(rt, "is_sim", False):
             with gui.add_folder("Simulation", expand_by_default=False):
-                fault = gui.add_dropdown("Fault", list(FAULT_CHOICES), initial_value="lens_covered")
+                fault = gui.add_dropdown(
+                    "Fault", [f.value for f in CameraFault], initial_value=CameraFault.LENS_COVERED.value
+                )
                 secs = gui.add_number("Seconds (0 = until cleared)", 0.0, min=0.0, max=600.0, step=1.0)
                 b_fault = gui.add_button("Inject fault", color="orange")
                 b_clear = gui.add_button("Clear faults")
@@ -451,7 +456,7 @@ class Dashboard:
                 (
                     snap.t,
                     snap.image_quality,
-                    1.0 if snap.active_controller == "tactile" else 0.0,
+                    1.0 if snap.active_controller == ActiveController.TACTILE else 0.0,
                     snap.steering[1],
                     snap.visual_steering[1],
                     snap.tactile_steering,
@@ -498,7 +503,3 @@ class Dashboard:
                 next_t = time.monotonic()
                 delay = 0.0
             self._stop.wait(delay)
-
-
-def _limits(rt: RuntimeInterface) -> tuple[float, float]:
-    return rt.limits()

@@ -23,7 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from control.fusion import ActiveController, FusionSwitch
+from control.fusion import ActiveController, Controller, FusionSwitch
 from control.gait.tripod import Stage, TripodGait
 from control.tactile import StepScheduler, TactileController, turn_rate
 from perception.records import GaitCycle
@@ -37,7 +37,7 @@ from server.runtime.commands import CommandQueue
 from server.runtime.meters import LoopMeter, next_tick
 from server.runtime.publish import TrackView, snapshot_of
 from server.runtime.rows import CycleRow
-from server.runtime.snapshot import TRACK_POINTS, Snapshot, TrackPoint, VisionView
+from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot, TrackPoint, VisionView
 from server.runtime.wizard import WizardLink
 from server.vision.facade import Vision
 
@@ -66,8 +66,8 @@ class Loops:
         self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
         self.terrain_model = terrain_model
-        self.mode = "idle"
-        self.controller = "fused"
+        self.mode: str = Mode.IDLE
+        self.controller: str = Controller.FUSED
         self.rows: list[CycleRow] = []
         self.switches = 0
         self.commands = CommandQueue()
@@ -112,7 +112,7 @@ class Loops:
         return self.gait.p.limits()
 
     def active_controller(self) -> str:
-        if self.controller == "fused":
+        if self.controller == Controller.FUSED:
             return self.switch.active.value
         return self.controller
 
@@ -167,15 +167,15 @@ class Loops:
         self.vision.walk_on(self.wizard.search_mode())
         if self.fault_until is not None and t >= self.fault_until:
             self._clear_fault()
-        if self.mode == "teleop":
+        if self.mode == Mode.TELEOP:
             self.steer = self.teleop_command(t)
             self.gait.command(*self.steer)
-        elif self.mode == "idle":
+        elif self.mode == Mode.IDLE:
             self.steer = (0.0, 0.0)
             self.gait.command(0.0, 0.0)
-        elif self.mode == "learning":
+        elif self.mode == Mode.LEARNING:
             self.wizard.command(t)
-        elif self.mode == "autonomous" and self.gait.phase is None:
+        elif self.mode == Mode.AUTONOMOUS and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             self.command_cycle(*self._command_for_next_cycle())
         present = await self._read_servos()
@@ -265,7 +265,7 @@ class Loops:
 
     def _update_switch(self) -> None:
         decision = self.switch.update(self.quality, self.tactile)
-        if decision.switched and self.controller == "fused":
+        if decision.switched and self.controller == Controller.FUSED:
             self.switches += 1
             self.log(f"switch to {decision.active.value}: {decision.reason}")
 

@@ -15,14 +15,15 @@ import math
 from pathlib import Path
 from typing import Any
 
+from control.fusion import Controller
 from control.tactile import StepScheduler, TactileController
 from server.config.settings import ConfigError, Settings
 from server.learning.session import LearningSession
-from server.robot.interfaces import FAULT_KINDS
+from server.robot.interfaces import CameraFault
 from server.runtime.clock import Clock, LiveClock, LockstepClock
 from server.runtime.commands import finite
 from server.runtime.loops import Loops
-from server.runtime.snapshot import CONTROLLERS, MODES
+from server.runtime.snapshot import Mode
 from server.terrain.dataset import load_terrain_model
 from server.vision.facade import Vision
 
@@ -79,7 +80,7 @@ class Runtime(Loops):
         try:
             rt = cls(backend, settings, LiveClock(), terrain_model=model)
             if backend.camera is None:
-                rt.set_controller("tactile")
+                rt.set_controller(Controller.TACTILE)
             return rt
         except BaseException:
             backend.close()
@@ -99,8 +100,8 @@ class Runtime(Loops):
         """Walk (in the current mode); from idle, autonomous mode is taken."""
 
         def apply() -> None:
-            if self.mode == "idle":
-                self.mode = "autonomous"
+            if self.mode == Mode.IDLE:
+                self.mode = Mode.AUTONOMOUS
             self.gait.resume()
             self.log(f"start ({self.mode}, {self.controller})")
 
@@ -111,29 +112,29 @@ class Runtime(Loops):
 
         def apply() -> None:
             self.gait.halt()
-            self.mode = "idle"
+            self.mode = Mode.IDLE
             self.teleop_cmd = (0.0, 0.0, -math.inf)
             self.log("stop")
 
         self.commands.submit(apply)
 
     def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
-        if mode == "learning" and (self.learning is None or self.learning.wizard.finished):
+        if mode not in tuple(Mode):
+            raise ValueError(f"mode: must be one of {', '.join(Mode)}, got {mode!r}")
+        if mode == Mode.LEARNING and (self.learning is None or self.learning.wizard.finished):
             raise ValueError("mode: learning needs a wizard session: start one with POST /api/learning/start")
 
         def apply() -> None:
             self.mode = mode
-            if mode != "idle":
+            if mode != Mode.IDLE:
                 self.gait.resume()
             self.log(f"mode {mode}")
 
         self.commands.submit(apply)
 
     def set_controller(self, controller: str) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+        if controller not in tuple(Controller):
+            raise ValueError(f"controller: must be one of {', '.join(Controller)}, got {controller!r}")
 
         def apply() -> None:
             self.controller = controller
@@ -151,10 +152,10 @@ class Runtime(Loops):
 
         def apply() -> None:
             self.teleop_cmd = (float(speed_m_s), float(turn_rad_s), self.clock.now())
-            if self.mode == "learning":  # the manual drive of the wizard: it decides when to walk
+            if self.mode == Mode.LEARNING:  # the manual drive of the wizard: it decides when to walk
                 return
-            if self.mode != "teleop":
-                self.mode = "teleop"
+            if self.mode != Mode.TELEOP:
+                self.mode = Mode.TELEOP
             self.gait.resume()
 
         self.commands.submit(apply)
@@ -232,8 +233,8 @@ class Runtime(Loops):
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
         """Sim camera fault (lens_covered, darkness, overexposure, no_frames), None clears it."""
         self.need_sim("fault")
-        if kind is not None and kind not in FAULT_KINDS:
-            raise ValueError(f"fault: must be one of {', '.join(FAULT_KINDS)} or null, got {kind!r}")
+        if kind is not None and kind not in tuple(CameraFault):
+            raise ValueError(f"fault: must be one of {', '.join(CameraFault)} or null, got {kind!r}")
         if seconds is not None and not (isinstance(seconds, (int, float)) and seconds > 0 and math.isfinite(seconds)):
             raise ValueError(f"seconds: must be a positive number, got {seconds!r}")
         if self.backend.camera is None:

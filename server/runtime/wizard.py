@@ -22,6 +22,7 @@ from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
 from server.runtime.commands import CommandQueue
 from server.runtime.rows import CycleRow
+from server.runtime.snapshot import Mode
 
 
 class WizardHost(Protocol):
@@ -81,7 +82,7 @@ class WizardLink:
             self.session = session  # the wizard answers at once; the robot follows at the next tick
 
         def apply() -> None:
-            rt.mode = "learning"
+            rt.mode = Mode.LEARNING
             rt.gait.resume()
             rt.log(f"learning: {', '.join(plan.terrains)}, {plan.cycles} cycles each, {plan.drive}, into {out_dir}")
 
@@ -123,8 +124,8 @@ class WizardLink:
             s.cancel()
 
             def idle() -> None:
-                if rt.mode == "learning":
-                    rt.mode = "idle"
+                if rt.mode == Mode.LEARNING:
+                    rt.mode = Mode.IDLE
                 rt.log("learning cancelled")
 
             rt.commands.submit(idle)
@@ -142,8 +143,8 @@ class WizardLink:
         def apply() -> None:
             rt.terrain_model = model
             rt.window.clear()
-            if rt.mode == "learning":
-                rt.mode = "idle"
+            if rt.mode == Mode.LEARNING:
+                rt.mode = Mode.IDLE
             rt.log(f"learning: {session.wizard.message}")
 
         rt.commands.submit(apply)
@@ -169,7 +170,7 @@ class WizardLink:
         """The path-search mode vision follows: the learnt terrain's while the semi-autonomous
         wizard walks (server/learning/session.py), else None (the road, as set)."""
         s = self.session
-        if self.rt.mode != "learning" or s is None or s.plan.drive != "semi-autonomous" or not s.walking:
+        if self.rt.mode != Mode.LEARNING or s is None or s.plan.drive != "semi-autonomous" or not s.walking:
             return None
         return s.search_modes[s.wizard.terrain]
 
@@ -178,7 +179,7 @@ class WizardLink:
         rt = self.rt
         session = self.session
         if (
-            rt.mode != "learning"
+            rt.mode != Mode.LEARNING
             or session is None
             or not rt.classify_next
             or first
@@ -192,4 +193,4 @@ class WizardLink:
         except (OSError, ValueError) as e:  # a full disk, a cycle that will not encode: stop, keep what was written
             rt.log(f"learning: cannot write the cycle ({e}); cancelled")
             session.cancel()
-            rt.mode = "idle"
+            rt.mode = Mode.IDLE

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import tempfile
 import time
 from pathlib import Path
@@ -31,15 +30,16 @@ from pydantic import BaseModel, ConfigDict, Field
 from server.resources import STATIC_DIR as _STATIC_DIR
 from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS
+from control.fusion import Controller
+from server.robot.interfaces import CameraFault
 from server.runtime.interface import RuntimeInterface
-from server.runtime.snapshot import CONTROLLERS, MODES
+from server.runtime.snapshot import Mode
 
 STATIC_DIR = _STATIC_DIR
-FAULT_KINDS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
-Mode = Literal[MODES]  # type: ignore[valid-type]
-Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
-FaultKind = Literal[FAULT_KINDS]  # type: ignore[valid-type]
+ModeName = Literal[tuple(m.value for m in Mode)]  # type: ignore[valid-type]
+ControllerName = Literal[tuple(c.value for c in Controller)]  # type: ignore[valid-type]
+FaultKind = Literal[tuple(f.value for f in CameraFault)]  # type: ignore[valid-type]
 
 
 class _Body(BaseModel):
@@ -47,11 +47,11 @@ class _Body(BaseModel):
 
 
 class ModeBody(_Body):
-    mode: Mode = Field(description="idle | teleop | autonomous | learning")
+    mode: ModeName = Field(description="idle | teleop | autonomous | learning")
 
 
 class ControllerBody(_Body):
-    controller: Controller = Field(description="visual | tactile | fused: what autonomous mode steers with")
+    controller: ControllerName = Field(description="visual | tactile | fused: what autonomous mode steers with")
 
 
 class TeleopBody(_Body):
@@ -93,10 +93,9 @@ class TerrainModelPath(_Body):
 
 
 def teleop_limits(settings: Settings) -> dict[str, float]:
-    """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do: its largest advance and yaw
-    per half cycle (gait.max_step_m, gait.max_turn_deg) over the nominal half-cycle duration."""
-    speed, turn = settings.gait.params().limits()
-    return {"speed": speed, "turn_rate": turn}
+    """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do (control's GaitParams.limits)."""
+    speed, turn_rate = settings.gait.params().limits()
+    return {"speed": speed, "turn_rate": turn_rate}
 
 
 def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, list[dict]]:
@@ -176,9 +175,9 @@ def create_app(runtime: RuntimeInterface, *, links: dict[str, str] | None = None
         return {
             "backend": "sim" if runtime.is_sim else "serial",
             "world": getattr(runtime.world, "name", None),
-            "modes": list(MODES),
-            "controllers": list(CONTROLLERS),
-            "faults": list(FAULT_KINDS) if runtime.is_sim else [],
+            "modes": [m.value for m in Mode],
+            "controllers": [c.value for c in Controller],
+            "faults": [f.value for f in CameraFault] if runtime.is_sim else [],
             "teleop_limits": teleop_limits(s),
             "deadman_s": s.service.deadman_s,
             "links": app.state.links,
