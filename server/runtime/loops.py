@@ -240,23 +240,9 @@ class Loops:
         ticks, self.cycle_truth = self.cycle_truth, []
         truth = summarise_truth(ticks) if ticks else None
         pose = self.backend.pose()
-        row = CycleRow(
-            index=cycle.index,
-            t=t,
-            predicted=self.tactile.terrain.value,
-            true_class=truth[0] if truth else None,
-            true_sub_terrain=truth[1] if truth else None,
-            all_on_road=truth[2] if truth else None,
-            image_quality=float(self.quality),
-            active_controller=self.active_controller(),
-            steering_v=self.steer[0],
-            steering_omega=self.steer[1],
-            classified=predicted is not None,
-            x=None if pose is None else pose[0],
-            y=None if pose is None else pose[1],
-            heading_deg=None if pose is None else math.degrees(pose[2]),
-            lateral_m=None if gt is None else gt.lateral_m,
-            heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
+        row = CycleRow.of(
+            cycle.index, t, self.tactile.terrain.value, truth, self.quality, self.active_controller(), self.steer,
+            classified=predicted is not None, pose=pose, gt=gt,
         )
         self.rows.append(row)
         await self.wizard.record(cycle, row, first)
@@ -333,18 +319,7 @@ class Loops:
             invariant = None
             if res.method == "intrinsic" and self.vision.theta_deg is not None:
                 invariant = await self.call(self.vision.detector().equalised, frame.rgb)
-            self.vision_view = VisionView(
-                frame_index=frame.index,
-                t=frame.t,
-                mask=res.mask,
-                invariant=invariant,
-                path_rows=res.path.rows,
-                path_centers=res.path.centers,
-                omega=res.omega,
-                v=res.v,
-                quality=res.quality,
-                method=res.method,
-            )
+            self.vision_view = VisionView.of(frame, res, invariant)
         self._update_switch()
 
     # -- the scenario loop ---------------------------------------------------------------------------

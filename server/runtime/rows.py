@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
+
+from server.robot.interfaces import GroundTruth
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,41 @@ class CycleRow:
     heading_deg: float | None
     lateral_m: float | None
     heading_error_deg: float | None
+
+    @classmethod
+    def of(
+        cls,
+        index: int,
+        t: float,
+        predicted: str,
+        truth: tuple[str, str, bool] | None,
+        quality: float,
+        active_controller: str,
+        steer: tuple[float, float],
+        *,
+        classified: bool,
+        pose: tuple[float, float, float] | None,
+        gt: GroundTruth | None,
+    ) -> CycleRow:
+        """The row of a finished cycle: ``truth`` is its summary (Eq. 4.1), ``pose`` and ``gt`` at its end."""
+        return cls(
+            index=index,
+            t=t,
+            predicted=predicted,
+            true_class=truth[0] if truth else None,
+            true_sub_terrain=truth[1] if truth else None,
+            all_on_road=truth[2] if truth else None,
+            image_quality=float(quality),
+            active_controller=active_controller,
+            steering_v=steer[0],
+            steering_omega=steer[1],
+            classified=classified,
+            x=None if pose is None else pose[0],
+            y=None if pose is None else pose[1],
+            heading_deg=None if pose is None else math.degrees(pose[2]),
+            lateral_m=None if gt is None else gt.lateral_m,
+            heading_error_deg=None if gt is None else math.degrees(gt.heading_error),
+        )
 
     def as_dict(self) -> dict[str, Any]:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}

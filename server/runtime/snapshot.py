@@ -8,6 +8,7 @@ never written again after publication.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Any
 from enum import StrEnum
 
 import numpy as np
@@ -65,6 +66,22 @@ class VisionView:
     v: float
     quality: float
     method: str
+
+    @classmethod
+    def of(cls, frame: Frame, res: Any, invariant: np.ndarray | None) -> VisionView:
+        """The view of a frame's vision result (server.vision.facade.VisionResult)."""
+        return cls(
+            frame_index=frame.index,
+            t=frame.t,
+            mask=res.mask,
+            invariant=invariant,
+            path_rows=res.path.rows,
+            path_centers=res.path.centers,
+            omega=res.omega,
+            v=res.v,
+            quality=res.quality,
+            method=res.method,
+        )
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,153 @@
+"""`hexroad bench serve`: the live service's gait tick lateness with dashboard clients and REST polling.
+
+The clients run in a child process (websocket viewers of the dashboard, a REST poller), so that
+their work competes with the service for the machine as a browser's would.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import subprocess
+import sys
+import textwrap
+import time
+from typing import Any
+
+from server.runtime.snapshot import Mode
+from server.service.serve import serve, settings_and_runtime
+
+
+_CLIENTS = textwrap.dedent(
+    """
+    import asyncio, json, sys, time
+    import httpx2, websockets
+
+    dash, rest, n, hz, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
+
+    async def viewer(i, out):
+        async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=["viser-v" + sys.argv[6]] if sys.argv[6] else None) as ws:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    m = await asyncio.wait_for(ws.recv(), timeout=max(0.05, end - time.monotonic()))
+                except asyncio.TimeoutError:
+                    break
+                out[i] += len(m)
+
+    async def poller(lat):
+        async with httpx2.AsyncClient(base_url=rest, timeout=5.0) as c:
+            period = 1.0 / hz
+            nxt = time.monotonic()
+            end = nxt + seconds
+            while nxt < end:
+                t0 = time.perf_counter()
+                r = await c.get("/api/status")
+                r.raise_for_status()
+                lat.append((time.perf_counter() - t0) * 1000.0)
+                nxt += period
+                await asyncio.sleep(max(0.0, nxt - time.monotonic()))
+
+    async def main():
+        out = [0] * n
+        lat = []
+        await asyncio.gather(*(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)]))
+        lat.sort()
+        p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else None
+        print(json.dumps({"bytes_per_client": out, "polls": len(lat), "rest_p50_ms": p(0.5), "rest_p99_ms": p(0.99)}))
+
+    asyncio.run(main())
+    """
+)
+
+
+def _viser_version() -> str:
+    try:
+        import viser
+
+        return str(viser.__version__)
+    except Exception:
+        return ""
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    settings, rt = settings_and_runtime(args)
+    host = "127.0.0.1"
+    result: dict[str, Any] = {}
+
+    async def main() -> None:
+        ready: asyncio.Future = asyncio.get_running_loop().create_future()
+
+        async def drive() -> None:
+            links = await ready
+            rt.set_mode(Mode.AUTONOMOUS)
+            rt.start()
+            await asyncio.sleep(settings.gait.stand_s + 2.0)  # standing calibration, first cycles
+            base = rt.snapshot().loops["gait"]
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable, "-c", _CLIENTS, links["dashboard"], links["rest"], str(args.clients), str(args.poll_hz), str(args.seconds), _viser_version(),
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            )
+            samples = []
+            t_end = time.monotonic() + args.seconds + 1.0
+            while time.monotonic() < t_end:
+                await asyncio.sleep(1.0)
+                samples.append(rt.snapshot().loops["gait"])
+            out, err = await proc.communicate()
+            client = json.loads(out.decode().strip().splitlines()[-1]) if proc.returncode == 0 and out.strip() else {"error": err.decode()[-500:]}
+            last = rt.snapshot().loops["gait"]
+            n = last.ticks - base.ticks
+            meter = rt.meters["gait"]  # per-tick lateness of exactly the measured ticks
+            late = list(getattr(meter, "late", []))[-n:] if n > 0 else []
+            if late:
+                import numpy as np
+
+                p99, p50, worst = (float(np.percentile(late, 99)), float(np.percentile(late, 50)), float(max(late)))
+            else:  # the runtime's own rolling-window figures
+                p99, p50, worst = last.lateness_p99_ms, float("nan"), last.lateness_max_ms
+            result.update(
+                {
+                    "tick_lateness_p99_ms": round(p99, 3),
+                    "tick_lateness_p50_ms": round(p50, 3),
+                    "tick_lateness_max_ms": round(worst, 3),
+                    "lateness_ticks_measured": len(late),
+                    "gait_rate_hz": round(sorted(s.rate_hz for s in samples)[len(samples) // 2], 2),
+                    "gait_target_hz": last.target_hz,
+                    "overruns": last.overruns - base.overruns,
+                    "ticks": last.ticks - base.ticks,
+                    "seconds": args.seconds,
+                    "dashboard_clients": args.clients,
+                    "dashboard_bytes_per_client": client.get("bytes_per_client"),
+                    "rest_poll_hz": args.poll_hz,
+                    "rest_polls": client.get("polls"),
+                    "rest_p50_ms": None if client.get("rest_p50_ms") is None else round(client["rest_p50_ms"], 2),
+                    "rest_p99_ms": None if client.get("rest_p99_ms") is None else round(client["rest_p99_ms"], 2),
+                    "rerun": not args.no_rerun,
+                    "world": args.world or settings.service.world,
+                    "running": rt.snapshot().running,
+                    "gait_cycles": rt.snapshot().gait_cycle,
+                    "clients_error": client.get("error"),
+                    "note": "lateness of each gait tick's start against its deadline (live clock), over the ticks while the clients ran",
+                }
+            )
+
+        d = asyncio.create_task(drive())
+        await serve(
+            rt, host=host, port=0, dashboard_port=0, rerun_port=None if args.no_rerun else 0,
+            seconds=args.seconds + settings.gait.stand_s + 6.0, on_ready=lambda links: ready.set_result(links),
+        )
+        if not d.done():
+            d.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await d
+
+    asyncio.run(main())
+    result = {k: v for k, v in result.items() if v is not None}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for k, v in result.items():
+            print(f"{k:36s} {v}")
+    return 0
