@@ -212,3 +212,14 @@ def test_fault_kinds_are_the_camera_faults(client):
 
     faults = client.get("/api/info").json()["faults"]
     assert faults == [f.value for f in CameraFault] == ["lens_covered", "darkness", "overexposure", "no_frames"]
+
+
+def test_info_and_index_show_the_viewer_links_the_service_adds_after_start(rt):
+    """serve() fills in the links once the viewers listen (after the app exists): the app must show
+    them, not a copy taken at creation (GET /api/info had "links": {})."""
+    links: dict[str, str] = {}
+    with TestClient(create_app(rt, links=links)) as c:
+        assert c.get("/api/info").json()["links"] == {}
+        links["dashboard"] = "http://127.0.0.1:18080"
+        assert c.get("/api/info").json()["links"] == {"dashboard": "http://127.0.0.1:18080"}
+        assert "http://127.0.0.1:18080" in c.get("/").text

@@ -1,0 +1,110 @@
+"""The REST API's request bodies, their error messages, and the teleop limits it checks against."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from control.fusion import Controller
+from server.config.settings import Settings
+from server.learning.session import LEARNING_ACTIONS
+from server.robot.interfaces import CameraFault
+from server.runtime.snapshot import Mode
+
+ModeName = Literal[tuple(m.value for m in Mode)]  # type: ignore[valid-type]
+ControllerName = Literal[tuple(c.value for c in Controller)]  # type: ignore[valid-type]
+FaultKind = Literal[tuple(f.value for f in CameraFault)]  # type: ignore[valid-type]
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ModeBody(_Body):
+    mode: ModeName = Field(description="idle | teleop | autonomous | learning")
+
+
+class ControllerBody(_Body):
+    controller: ControllerName = Field(description="visual | tactile | fused: what autonomous mode steers with")
+
+
+class TeleopBody(_Body):
+    speed: float = Field(description="Forward speed [m/s], within ± teleop_limits.speed (GET /api/info)")
+    turn_rate: float = Field(0.0, description="Turn rate [rad/s], CCW positive, within ± teleop_limits.turn_rate")
+
+
+class FaultBody(_Body):
+    kind: FaultKind | None = Field(description="Camera fault to inject; null clears every fault")
+    seconds: float | None = Field(None, gt=0, description="Duration [s]; null = until cleared")
+
+
+class PushBody(_Body):
+    yaw_deg: float = Field(ge=-180, le=180, description="Yaw disturbance [deg], CCW positive (\"turned by hand\")")
+
+
+class PlaceBody(_Body):
+    x: float = Field(description="[m] world frame")
+    y: float = Field(description="[m] world frame")
+    heading_deg: float = Field(0.0, ge=-360, le=360, description="[deg] CCW from +x")
+
+
+class LearningStartBody(_Body):
+    terrains: list[str] = Field(
+        min_length=2, description="Sub-terrain labels in the order they are walked, Table 5.1 naming: 'grass', 'grass-asphalt' (left legs - right legs)"
+    )
+    cycles: int | None = Field(None, ge=1, description="Straight gait cycles per terrain; null = learning.cycles_per_terrain")
+    drive: Literal["semi-autonomous", "manual"] | None = Field(None, description="Who walks the robot; null = learning.drive")
+    out: str | None = Field(
+        None, min_length=1, description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>"
+    )
+
+
+LearningAction = Literal[LEARNING_ACTIONS]  # type: ignore[valid-type]
+
+
+class TerrainModelPath(_Body):
+    path: str = Field(min_length=1, description="Path of a terrain model file on the server")
+
+
+def teleop_limits(settings: Settings) -> dict[str, float]:
+    """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do (control's GaitParams.limits)."""
+    speed, turn_rate = settings.gait.params().limits()
+    return {"speed": speed, "turn_rate": turn_rate}
+
+
+def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, list[dict]]:
+    """``field: message`` of the first error, and all of them; ``request_locs``: drop the leading
+    "body"/"query"/"path" of FastAPI's request validation."""
+    out = []
+    for e in errors:
+        loc = [str(p) for p in e.get("loc", ())]
+        if request_locs and loc and loc[0] in ("body", "query", "path", "header"):
+            loc = loc[1:]
+        field = ".".join(loc) or "body"
+        msg = str(e.get("msg", "invalid")).removeprefix("Value error, ")
+        out.append({"field": field, "message": msg})
+    first = out[0] if out else {"field": "body", "message": "invalid"}
+    return f"{first['field']}: {first['message']}", out
+
+
+
+
+def field_errors(errors: list[Any], request_locs: bool = True) -> tuple[str, list[dict[str, str]]]:
+    """``field: message`` of the first error, and all of them; ``request_locs``: drop the leading
+    "body"/"query"/"path" of FastAPI's request validation."""
+    out = []
+    for e in errors:
+        loc = [str(p) for p in e.get("loc", ())]
+        if request_locs and loc and loc[0] in ("body", "query", "path", "header"):
+            loc = loc[1:]
+        field = ".".join(loc) or "body"
+        msg = str(e.get("msg", "invalid")).removeprefix("Value error, ")
+        out.append({"field": field, "message": msg})
+    first = out[0] if out else {"field": "body", "message": "invalid"}
+    return f"{first['field']}: {first['message']}", out
+
+
+def ok(command: str, **extra: Any) -> dict[str, Any]:
+    """The answer to an accepted command."""
+    return {"ok": True, "command": command, "applies": "at the next gait tick", **extra}
