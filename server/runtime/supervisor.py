@@ -18,6 +18,10 @@ publishes an immutable ``Snapshot`` (server/runtime/snapshot.py) for telemetry, 
 Commands (start, stop, mode, teleop, ...) may come from any thread; they are validated at once
 (ValueError naming the field, nothing changed) and applied at the start of the next gait tick.
 ``stop`` halts the gait on that tick.
+
+Hooks (``add_tick_hook``, ``add_cycle_hook``) see each gait tick and each finished cycle with its
+ground truth; a driver (``set_driver``) gives the next cycle's (speed, turn) in autonomous mode in
+place of the controllers, through the same §4.2.3 alternation.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import numpy as np
 from control.fusion import ActiveController, FusionParams, FusionSwitch
 from control.gait.kinematics import ticks_to_angles
 from perception.records import PHASES, GaitCycle
-from control.gait.tripod import Stage, TripodGait
+from control.gait.tripod import GaitOutput, Stage, TripodGait
 from control.learning import LearningState, plan_from
 from control.tactile import StepScheduler, TactileController, TactileParams, turn_rate
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
@@ -115,6 +119,25 @@ class CycleRow:
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class TickEvent:
+    """One gait tick, for the tick hooks: robot time, what the gait produced, the simulator's ground truth."""
+
+    t: float
+    out: GaitOutput
+    truth: Any  # GroundTruth (sim), None on the real robot
+
+
+@dataclass(frozen=True)
+class CycleEvent:
+    """One finished gait cycle, for the cycle hooks; they run before the next cycle is commanded."""
+
+    cycle: GaitCycle
+    row: CycleRow
+    truth: tuple[Any, ...]  # GroundTruth at each tick of the cycle (sim), () on the real robot
+    classifiable: bool  # goes to the classifier: not a turning step (§4.2.3) nor the first after a standstill
 
 
 _STATS_EVERY = 10
@@ -210,6 +233,9 @@ class Runtime:
             "vision": _LoopMeter("vision", settings.camera.fps),
         }
         self._snapshot: Snapshot | None = None
+        self._tick_hooks: list[Callable[[TickEvent], None]] = []
+        self._cycle_hooks: list[Callable[[CycleEvent], None]] = []
+        self._driver: Callable[[], tuple[float, float]] | None = None
         self._publish(self.clock.now())
 
     # -- construction ----------------------------------------------------------------------------
@@ -225,7 +251,7 @@ class Runtime:
         start: tuple[float, float, float] | None = None,
         camera: bool = True,
     ) -> "Runtime":
-        """The simulated robot in ``world`` (a shipped name or a TOML file), live or in lockstep.
+        """The simulated robot in ``world`` (a shipped name, a TOML file or a World), live or in lockstep.
 
         ``camera=False`` renders nothing (blind tactile experiments run several times faster)."""
         from server.robot.sim.bus import SimServoBus
@@ -238,7 +264,7 @@ class Runtime:
             settings.quality.model_file = str(SIM_QUALITY_MODEL)
         if settings.vision.theta_deg is None:
             settings.vision.theta_deg = SIM_THETA_DEG
-        w = load_world(world)
+        w = load_world(world) if isinstance(world, (str, Path)) else world
         robot = SimRobot(w, settings, seed=seed)
         if start is not None:
             robot.place(*start)
@@ -541,6 +567,19 @@ class Runtime:
     def snapshot(self) -> Snapshot:
         return self._snapshot  # type: ignore[return-value]
 
+    def add_tick_hook(self, fn: Callable[[TickEvent], None]) -> None:
+        """Call ``fn`` after every gait tick, its snapshot published (in the gait loop: it must be quick)."""
+        self._tick_hooks.append(fn)
+
+    def add_cycle_hook(self, fn: Callable[[CycleEvent], None]) -> None:
+        """Call ``fn`` after every finished gait cycle, before the next one is commanded."""
+        self._cycle_hooks.append(fn)
+
+    def set_driver(self, fn: Callable[[], tuple[float, float]] | None) -> None:
+        """In autonomous mode, ``fn()`` gives (speed, turn) for the next cycle in place of the active
+        controller, through the §4.2.3 alternation; asked at every tick between cycles. None: the controllers."""
+        self._driver = fn
+
     def add_scenario_events(self, events: list[Any]) -> None:
         """Timed events (server/experiments/scenario.py Event) run by the scenario loop."""
         self._scenario = sorted(events, key=lambda e: e.at_s)
@@ -618,7 +657,7 @@ class Runtime:
             self._learning_command(t)
         elif self.mode == "autonomous" and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
-            self._command_cycle(*self._command_for_next_cycle())
+            self._command_cycle(*(self._driver() if self._driver is not None else self._command_for_next_cycle()))
         need = self.gait.reads_needed()
         try:
             readings = await self._call(self.backend.bus.read_present, [SERVO_IDS[j] for j in need])
@@ -653,6 +692,8 @@ class Runtime:
         if out.cycle is not None:
             await self._on_cycle(out.cycle, t, gt)
         self._publish(t, gt)
+        for hook in self._tick_hooks:
+            hook(TickEvent(t, out, gt))
 
     async def _on_cycle(self, cycle: GaitCycle, t: float, gt: Any) -> None:
         predicted = None
@@ -670,6 +711,7 @@ class Runtime:
         if decision.switched and self.controller == "fused":
             self.switches += 1
             self._log(f"switch to {decision.active.value}: {decision.reason}")
+        ticks = tuple(self._cycle_truth)
         truth = self._truth_of_cycle()
         pose = self.backend.sim.pose() if self.is_sim else None
         row = CycleRow(
@@ -703,6 +745,8 @@ class Runtime:
                 self.mode = "idle"
         if pose is not None:
             self._track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
+        for hook in self._cycle_hooks:
+            hook(CycleEvent(cycle, row, ticks, self._classify_next and not first))
 
     def _truth_of_cycle(self) -> tuple[str, str, bool] | None:
         ticks, self._cycle_truth = self._cycle_truth, []
