@@ -213,7 +213,7 @@ def station_for(world: Any, label: str) -> str:
 
 def pose_for(world: Any, label: str, cycles: int, rng: np.random.Generator) -> tuple[float, float, float]:
     """A pose (x, y, heading_deg) in a simulated world from which ``cycles`` straight cycles walk on ``label``."""
-    from server.terrain.collect import draw_station, station_pose
+    from server.terrain.stations import draw_station, station_pose
 
     st = draw_station(world, station_for(world, label), rng, walk_m=0.12 * cycles + 0.3)
     return station_pose(world, st)

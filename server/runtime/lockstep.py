@@ -8,77 +8,17 @@ gait cycle (majority class over the cycle, Eq. 4.1).
 from __future__ import annotations
 
 import time
-from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable
 
-import numpy as np
-
 from perception.records import GaitCycle
-from control.gait.tripod import GaitOutput, GaitParams, TripodGait
+from control.gait.tripod import GaitOutput, TripodGait
+from server.config.gait import gait_params
 from server.config.settings import Settings
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.bus import SimServoBus
 from server.robot.sim.simulator import GroundTruth, SimRobot
-
-
-def gait_params(s: Settings) -> GaitParams:
-    """The gait's parameters from the settings."""
-    g = s.gait
-    return GaitParams(
-        body_height_m=g.body_height_m,
-        stance_radius_m=g.stance_radius_m,
-        lift_height_m=g.lift_height_m,
-        max_step_m=g.max_step_m,
-        max_turn_deg=g.max_turn_deg,
-        levelling_s=g.levelling_s,
-        lift_s=g.lift_s,
-        forward_s=g.forward_s,
-        down_speed_m_s=g.down_speed_m_s,
-        max_down_m=g.max_down_m,
-        e_threshold_scale=g.e_threshold_scale,
-        e_threshold_ticks=g.e_threshold_ticks,
-        tick_hz=g.tick_hz,
-        stand_s=g.stand_s,
-    )
-
-
-def summarise_truth(ticks: list[GroundTruth]) -> tuple[str, str, bool]:
-    """A cycle's ground truth from its ticks: majority class (Eq. 4.1), majority sub-terrain, and
-    whether every foot was on the road at every tick."""
-    cls = Counter(g.terrain_class for g in ticks).most_common(1)[0][0]
-    sub = Counter(g.sub_terrain for g in ticks).most_common(1)[0][0]
-    return cls, sub, all(bool(g.on_road.all()) for g in ticks)
-
-
-@dataclass
-class CycleTruth:
-    """Ground truth of one gait cycle, summarised over its ticks."""
-
-    index: int
-    t_start: float
-    t_end: float
-    terrain_class: str  # majority over the ticks (Eq. 4.1)
-    sub_terrain: str  # majority label, e.g. "asphalt-grass"
-    all_on_road: bool  # every foot on the road at every tick of the cycle
-    pose: tuple[float, float, float]  # at the end
-    lateral_m: float
-    heading_error_deg: float
-
-    def as_dict(self) -> dict:
-        return {
-            "index": self.index,
-            "t_start": round(self.t_start, 3),
-            "t_end": round(self.t_end, 3),
-            "true_class": self.terrain_class,
-            "sub_terrain": self.sub_terrain,
-            "all_on_road": self.all_on_road,
-            "x": round(self.pose[0], 4),
-            "y": round(self.pose[1], 4),
-            "heading_deg": round(float(np.rad2deg(self.pose[2])), 2),
-            "lateral_m": round(self.lateral_m, 4),
-            "heading_error_deg": round(self.heading_error_deg, 2),
-        }
+from server.robot.sim.truth import CycleTruth
 
 
 @dataclass
@@ -124,21 +64,8 @@ class LockstepWalker:
         return out
 
     def _summarise(self, cycle: GaitCycle) -> CycleTruth:
-        ticks = self._ticks
-        self._ticks = []
-        cls, sub, all_on = summarise_truth(ticks)
-        last = ticks[-1]
-        return CycleTruth(
-            index=cycle.index,
-            t_start=cycle.t_start,
-            t_end=cycle.t_end,
-            terrain_class=cls,
-            sub_terrain=sub,
-            all_on_road=all_on,
-            pose=last.pose,
-            lateral_m=last.lateral_m,
-            heading_error_deg=float(np.rad2deg(last.heading_error)),
-        )
+        ticks, self._ticks = self._ticks, []
+        return CycleTruth.of(cycle, ticks)
 
     def run(self, seconds: float, on_tick: Callable[[GaitOutput], None] | None = None) -> None:
         """Tick until the simulated clock has advanced by ``seconds``."""

@@ -46,11 +46,12 @@ from control.tactile import StepScheduler, TactileController, TactileParams, tur
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.resources import MODELS_DIR
 from server.runtime.clock import Clock, LiveClock, LockstepClock
+from server.config.gait import gait_params
 from server.config.settings import ConfigError, Settings
 from server.learning.session import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
-from server.runtime.lockstep import gait_params, summarise_truth
 from server.robot.interfaces import Frame, ServoBus, ServoBusError
 from server.robot.servo_map import SERVO_IDS
+from server.robot.sim.truth import summarise_truth
 from server.runtime.snapshot import CONTROLLERS, MODES, TRACK_POINTS, LoopStats, Snapshot, TrackPoint, VisionView
 
 DEFAULT_TERRAIN_MODEL = MODELS_DIR / "terrain_default.skops"

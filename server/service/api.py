@@ -94,7 +94,7 @@ class TerrainModelPath(_Body):
 def teleop_limits(settings: Settings) -> dict[str, float]:
     """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do: its largest advance and yaw
     per half cycle (gait.max_step_m, gait.max_turn_deg) over the nominal half-cycle duration."""
-    from server.runtime.lockstep import gait_params
+    from server.config.gait import gait_params
 
     half = gait_params(settings).half_cycle_s
     return {

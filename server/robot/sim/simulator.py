@@ -1,7 +1,7 @@
 """The simulated PhantomX in a world: physics, AX-12A servos, ground truth, placement.
 
 ``SimRobot`` owns the MuJoCo model and data. It is not thread-safe: one thread (the runtime's
-gait loop, or a lockstep driver) calls ``advance`` and the bus methods. The camera renders from a
+gait loop, live or in lockstep) calls ``advance`` and the bus methods. The camera renders from a
 copy of the state (``state_copy``) in its own thread (sim/camera.py).
 """
 
@@ -16,7 +16,9 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from control.gait.kinematics import RAD_PER_TICK, LegGeometry  # noqa: E402
+from control.gait.tripod import neutral_stance  # noqa: E402
 from perception.records import LEGS  # noqa: E402
+from server.config.gait import gait_params  # noqa: E402
 from server.config.settings import Settings  # noqa: E402
 from server.robot.sim.scene import FOOT_RADIUS_M, SceneOptions, fill_hfields, scene_xml, terrain_grid  # noqa: E402
 from server.robot.sim.servo_model import AX12Params, torque  # noqa: E402
@@ -145,8 +147,6 @@ class SimRobot:
         """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard)."""
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
-        from control.gait.tripod import neutral_stance
-        from server.runtime.lockstep import gait_params  # here: lockstep imports this module
 
         g = self.settings.gait
         feet = neutral_stance(gait_params(self.settings), self.geometry)

@@ -37,7 +37,7 @@ def test_ik_fk_round_trip_on_a_grid_of_footholds():
     a = 4 cm, ±1 cm sideways, from 1 cm below to one lift (4 cm) above the footholds."""
     from control.gait.tripod import neutral_stance
     from server.config.settings import Settings
-    from server.runtime.lockstep import gait_params
+    from server.config.gait import gait_params
 
     feet = neutral_stance(gait_params(Settings()), GEO)
     for leg in range(6):

@@ -10,12 +10,12 @@ from perception.terrain.classes import ClassMap
 from server.cli.main import main
 from server.config.settings import Settings
 from server.robot.sim.world import load_world
-from server.terrain.collect import (
+from server.terrain.collect import _TickRecorder
+from server.terrain.stations import (
     FRONT_HALF_SPAN_M,
     MIDDLE_HALF_SPAN_M,
     STATIONS,
     Station,
-    _TickRecorder,
     draw_station,
     road_point,
     station_pose,

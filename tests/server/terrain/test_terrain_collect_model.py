@@ -38,7 +38,7 @@ def walk_and_classify(world_name: str, side: int, from_edge_m: float, cycles: in
     from server.runtime.lockstep import LockstepWalker
     from server.robot.sim.simulator import SimRobot
     from server.robot.sim.world import load_world
-    from server.terrain.collect import Station, station_pose
+    from server.terrain.stations import Station, station_pose
 
     settings = Settings()
     model = load_model(default_model_path())
