@@ -143,8 +143,13 @@ class SimRobot:
         return self.data.qpos[self._qadr].copy()
 
     # -- placement -------------------------------------------------------------------------------
-    def place(self, x: float, y: float, heading_deg: float, height_m: float | None = None) -> None:
-        """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard)."""
+    def place(
+        self, x: float, y: float, heading_deg: float, height_m: float | None = None, *, keep_time: bool = False
+    ) -> None:
+        """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard).
+
+        The physics clock restarts at 0 unless ``keep_time`` (a runtime in lockstep steps the physics
+        up to its own time: after a placement at 0 it replays that time standing)."""
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
 
@@ -152,7 +157,10 @@ class SimRobot:
         feet = neutral_stance(gait_params(self.settings), self.geometry)
         q = self.geometry.ik(feet)
         d = self.data
+        t = d.time
         mujoco.mj_resetData(self.model, d)
+        if keep_time:
+            d.time = t
         yaw = np.deg2rad(heading_deg)
         c, s = np.cos(yaw), np.sin(yaw)
         world_feet = np.array([[x + c * f[0] - s * f[1], y + s * f[0] + c * f[1]] for f in feet])
