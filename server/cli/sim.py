@@ -83,91 +83,78 @@ def parse_pose(text: str) -> tuple[float, float, float]:
 
 
 def walk(args: argparse.Namespace) -> int:
-    from server.runtime.lockstep import LockstepWalker
-    from server.robot.sim.simulator import SimRobot
-    from server.robot.sim.world import load_world
+    """The runtime in lockstep on a constant command (server/experiments/walk.py); frames from its camera."""
+    from server.experiments.walk import ConstantWalk
 
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise ValueError(f"--seconds must be a positive number, got {args.seconds}")
     settings = Settings.load(args.config)
-    world = load_world(args.world)
-    robot = SimRobot(world, settings, seed=args.seed)
-    if args.start:
-        robot.place(*parse_pose(args.start))
-    walker = LockstepWalker(robot, settings)
-    speed = settings.gait.default_speed_m_s if args.speed is None else args.speed
-    walker.gait.command(speed, args.turn_rate)
-    x0, y0, h0 = robot.pose()
-
-    camera = writer = None
-    frame_every = None
-    if args.video:
-        import cv2
-
-        from server.robot.sim.camera import SimCamera
-
-        camera = SimCamera(robot.model, settings.camera.width, settings.camera.height, robot.seed)
-        fourcc = cv2.VideoWriter_fourcc(*("mp4v" if args.video.suffix == ".mp4" else "MJPG"))
-        args.video.parent.mkdir(parents=True, exist_ok=True)
-        writer = cv2.VideoWriter(str(args.video), fourcc, settings.camera.fps, (settings.camera.width, settings.camera.height))
-        if not writer.isOpened():
-            raise OSError(f"--video: cannot write {args.video}")
-        frame_every = max(1, int(round(settings.gait.tick_hz / settings.camera.fps)))
-
-    headings = [h0]
-    ticks = 0
+    recorder = writer = None
     frames = 0
-    wall0 = time.perf_counter()
+    last_frame = None
 
-    def on_tick(out) -> None:
-        nonlocal ticks, frames
-        ticks += 1
-        headings.append(robot.pose()[2])
-        if camera is not None and ticks % frame_every == 0:
-            frame = camera.render(*robot.state_copy())
-            if frame is not None:
-                writer.write(frame.rgb[:, :, ::-1])
-                frames += 1
+    def record(ev, truth) -> None:
+        if recorder is not None:
+            recorder.write(ev.cycle, truth.sub_terrain, meta=truth.as_dict())
 
-    recorder = None
-    if args.record:
-        from server.terrain.dataset import DatasetWriter
+    def write_frame(_ev=None) -> None:  # the runtime's newest camera frame, once each
+        nonlocal frames, last_frame
+        frame = w.rt.snapshot().frame
+        if frame is not None and frame is not last_frame:
+            writer.write(frame.rgb[:, :, ::-1])
+            frames += 1
+            last_frame = frame
 
-        recorder = DatasetWriter(args.record, world=world.name)
-
-    def on_tick_record(out) -> None:
-        on_tick(out)
-        if recorder is not None and out.cycle is not None:
-            recorder.write(out.cycle, walker.truths[-1].sub_terrain, meta=walker.truths[-1].as_dict())
-
+    w = ConstantWalk.start(
+        args.world, settings, speed=args.speed, turn=args.turn_rate, seed=args.seed,
+        start=parse_pose(args.start) if args.start else None, camera=args.video is not None, on_cycle=record,
+    )
     try:
-        walker.run(args.seconds, on_tick_record)
+        if args.record:
+            from server.terrain.dataset import DatasetWriter
+
+            recorder = DatasetWriter(args.record, world=w.rt.world.name)
+        if args.video:
+            import cv2
+
+            fourcc = cv2.VideoWriter_fourcc(*("mp4v" if args.video.suffix == ".mp4" else "MJPG"))
+            args.video.parent.mkdir(parents=True, exist_ok=True)
+            size = (settings.camera.width, settings.camera.height)
+            writer = cv2.VideoWriter(str(args.video), fourcc, settings.camera.fps, size)
+            if not writer.isOpened():
+                raise OSError(f"--video: cannot write {args.video}")
+            w.rt.add_tick_hook(write_frame)
+        x0, y0, _ = w.rt.backend.sim.pose()
+        wall0 = time.perf_counter()
+        w.run(args.seconds)
         wall = time.perf_counter() - wall0
+        if writer is not None:
+            write_frame()  # a frame rendered after the last gait tick
     finally:
         if recorder is not None:
             recorder.close()
-        if camera is not None:
-            camera.close()
+        if writer is not None:
             writer.release()
-    x1, y1, _ = robot.pose()
-    heading_change = float(np.rad2deg(np.sum(np.diff(np.unwrap(headings)))))
+        w.close()
+    x1, y1, _ = w.rt.backend.sim.pose()
+    heading_change = float(np.rad2deg(np.sum(np.diff(np.unwrap(w.headings)))))
     result = {
-        "world": world.name,
+        "world": w.rt.world.name,
         "seconds": args.seconds,
         "distance_m": round(float(np.hypot(x1 - x0, y1 - y0)), 4),
         "heading_change_deg": round(heading_change, 2),
-        "max_roll_deg": round(float(np.rad2deg(walker.max_roll)), 2),
-        "max_pitch_deg": round(float(np.rad2deg(walker.max_pitch)), 2),
+        "max_roll_deg": round(float(np.rad2deg(w.max_roll)), 2),
+        "max_pitch_deg": round(float(np.rad2deg(w.max_pitch)), 2),
         "real_time_factor": round(args.seconds / wall, 2),  # simulated / wall time, camera included when on
-        "camera": camera is not None,
-        "gait_cycles": len(walker.cycles),
-        "e_threshold_ticks": walker.gait.e_threshold,
-        "unreachable_ticks": walker.gait.unreachable,
-        "cycles": [t.as_dict() for t in walker.truths],
+        "camera": writer is not None,
+        "gait_cycles": len(w.cycles),
+        "e_threshold_ticks": w.rt.gait.e_threshold,
+        "unreachable_ticks": w.rt.gait.unreachable,
+        "cycles": [t.as_dict() for t in w.truths],
     }
     if recorder is not None:
         result["record"] = str(recorder.path)
-    if camera is not None:
+    if writer is not None:
         result["video"] = str(args.video)
         result["video_frames"] = frames
     print_result(result, args.json)

@@ -25,7 +25,7 @@ def register_collect(tsub: argparse._SubParsersAction) -> None:
     c.add_argument("--seed", type=int, default=0, help="seed of the placements and of the simulator (terrain bumps, noise)")
     c.add_argument("--episode-cycles", type=int, default=5, help="labelled cycles walked per placement")
     c.add_argument("--turn-mix", type=float, default=0.5, help="fraction of episodes whose straight cycles each follow a turning cycle (§4.2.3)")
-    c.add_argument("--warmup-cycles", type=int, default=0, help="first straight cycles of each placement not to record")
+    c.add_argument("--warmup-cycles", type=int, default=0, help="classified cycles of each placement not to record, after its first step (never recorded)")
     c.add_argument("--purity", type=float, default=1.0, help="fraction of a cycle's ticks that must agree on the label")
     c.add_argument("--session", help="dataset file name without .jsonl (default: <world>-<UTC time>-<pid>)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -21,7 +21,8 @@ Commands (start, stop, mode, teleop, ...) may come from any thread; they are val
 
 Hooks (``add_tick_hook``, ``add_cycle_hook``) see each gait tick and each finished cycle with its
 ground truth; a driver (``set_driver``) gives the next cycle's (speed, turn) in autonomous mode in
-place of the controllers, through the same §4.2.3 alternation.
+place of the controllers, through the same §4.2.3 alternation. `hexroad sim walk` and `terrain
+collect` run the runtime in lockstep this way: it is the only gait loop.
 """
 
 from __future__ import annotations

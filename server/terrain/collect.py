@@ -1,8 +1,9 @@
 """Collect a labelled gait-cycle dataset in the simulator (§5.2: the seed's training data).
 
 The seed trained its classifier on gait cycles of *straight* steps, walked by joystick on every
-terrain and along every border (§5.2.2, Table 5.1). Here the robot is put down by hand
-(``SimRobot.place``) instead, at **stations** of the world, and walks straight (turn rate 0) for a
+terrain and along every border (§5.2.2, Table 5.1). Here the runtime itself walks the simulated
+robot, in lockstep (a driver and a cycle hook, server/runtime/supervisor.py): it is put down by
+hand (``SimRobot.place``, between two gait ticks) at **stations** of the world, stands ``gait.stand_s``, and walks for a
 short **episode** at each:
 
 =============  =========================================  ==========================================
@@ -36,19 +37,22 @@ simulator's ``sub_terrain`` (left-right majority of the feet, Table 5.1 naming).
 Turning steps (§4.2.3). While the tactile controller acts, turning cycles alternate with straight
 ones and only the straight ones are classified; a straight cycle right after a turn starts from a
 turned stance, and its servo errors differ from those of a long straight walk. So in a fraction
-``turn_mix`` (default 0.5) of the episodes every recorded straight cycle follows one turning cycle
-(turning back toward the road's direction). Half of those turns are sharp (above
+``turn_mix`` (default 0.5) of the episodes the collector asks, for every cycle after a classified
+one, for a turn back toward the road's direction, and the runtime's step scheduler
+(control.tactile.StepScheduler) walks it. Half of those turns are sharp (above
 ``tactile.turn_threshold_rad_s`` up to 0.8 rad/s, the gait clips it to ``max_turn_deg``): the
-runtime does not classify such a cycle, so it is never recorded. The other half are gentle (0.02 rad/s
-up to the threshold): the runtime walks and classifies those, so they are recorded like the
-straight ones (their ``turn_rad_s`` says so). The other episodes walk straight
-throughout. The first cycle after the robot is put down (the first step from the neutral stance) is
-recorded too when pure (``warmup_cycles`` = 0): the shipped model was trained with such cycles as
-extra data, though the runtime no longer classifies that transient — for an evaluation set of what
-the runtime classifies, set ``warmup_cycles`` = 1.
+scheduler walks a turning step, which the runtime does not classify and is never recorded, then a
+straight, classified one. The other half are gentle (0.02 rad/s up to the threshold): walked and
+classified, so recorded like the straight ones (their ``turn_rad_s`` says so). The other episodes
+walk straight throughout.
 
-Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps) are
-counted per reason, never written.
+Recorded are the cycles the runtime classifies: not the turning steps, and not the first cycle
+after the standstill at each station (a transient from the standing stance, which the runtime never
+classifies; the shipped model's datasets, collected before, had it as extra data). ``warmup_cycles``
+more classified cycles at the start of each episode may be left out.
+
+Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps; first
+steps; warm-up) are counted per reason, never written.
 
 Crash-safe through :class:`server.terrain.dataset.DatasetWriter`: every kept cycle is fsync'ed as
 one JSON line; a kill -9 loses at most the cycle in progress.
@@ -65,6 +69,7 @@ import numpy as np
 
 from perception.terrain.classes import ClassMap
 from server.config.settings import Settings
+from server.robot.sim.truth import CycleTruth
 from server.terrain.stations import STATIONS, draw_station, station_pose
 
 
@@ -120,6 +125,98 @@ class _TickRecorder:
         return sub, "ok"
 
 
+class _Collector:
+    """The driver and cycle hook of a collection run: stations, turn requests, judging, writing."""
+
+    def __init__(self, rt, writer, world, cycles: int, rng: np.random.Generator, *, seed: int, episode_cycles: int,
+                 warmup_cycles: int, turn_mix: float, purity: float, stations: tuple[str, ...], class_map: ClassMap,
+                 progress: Callable[[int, CollectStats], None] | None) -> None:
+        self.rt, self.writer, self.world, self.cycles, self.rng = rt, writer, world, cycles, rng
+        self.seed, self.warmup, self.want = seed, warmup_cycles, warmup_cycles + episode_cycles
+        self.turn_mix, self.purity, self.stations, self.class_map = turn_mix, purity, stations, class_map
+        self.progress = progress
+        g = rt.settings.gait
+        self.speed, self.stand_s = g.default_speed_m_s, g.stand_s
+        self.threshold = rt.settings.tactile.turn_threshold_rad_s
+        self.walk_m = 0.1 * (2 * episode_cycles + warmup_cycles + 1)  # <= 0.1 m per cycle (0.03-0.045 m/s)
+        self.budget_s = 2 * self.want * 6.0 + self.stand_s + 1.0  # sim time an episode may take
+        self.stats = CollectStats()
+        self.total = 0
+        self._k = 0
+
+    def next_episode(self) -> None:
+        """Put the robot at the next station (round-robin), standing until ``walk_at``."""
+        name = self.stations[self._k % len(self.stations)]
+        self._k += 1
+        self.station = draw_station(self.world, name, self.rng, self.walk_m)
+        self.placed = station_pose(self.world, self.station)
+        # In the gait loop, between a tick and the physics step (lockstep): the robot is put down
+        # here, keeping the physics clock (Runtime.place restarts it at 0; the clock would replay it).
+        self.rt.backend.sim.place(*self.placed, keep_time=True)
+        self.stats.episodes += 1
+        now = self.rt.clock.now()
+        self.walk_at, self.deadline = now + self.stand_s, now + self.budget_s
+        self.alternate = bool(self.rng.random() < self.turn_mix)
+        self.turn = 0.0
+        self.classified = 0
+        self.prev_turn = 0.0
+
+    def command(self) -> tuple[float, float]:
+        """The runtime's driver: stand after a placement, then walk with the turn asked for."""
+        if self.rt.clock.now() < self.walk_at - 1e-9:
+            return 0.0, 0.0
+        return self.speed, self.turn
+
+    def on_cycle(self, ev) -> None:
+        rec = _TickRecorder()
+        for gt in ev.truth:
+            rec.add(gt)
+        label, reason = rec.judge(self.class_map, self.purity)
+        cycle = ev.cycle
+        turned = abs(cycle.turn_rad_s) > self.threshold  # a turning step of the alternation (§4.2.3)
+        n_new = 0
+        if turned:
+            self.stats.skipped["turning step"] += 1
+        elif not ev.classifiable:
+            self.stats.skipped["first step"] += 1  # the first after the standstill
+        else:
+            self.classified += 1
+            if self.classified <= self.warmup:
+                self.stats.skipped["warm-up"] += 1
+            elif label is None:
+                self.stats.skipped[reason] += 1
+            else:
+                x, y, h = self.placed
+                meta = CycleTruth.of(cycle, ev.truth).as_dict()
+                meta.update(
+                    station=self.station.name,
+                    episode=self.stats.episodes,
+                    sim_seed=self.seed,
+                    placed=[round(x, 4), round(y, 4), round(h, 2)],
+                    after_turn_rad_s=round(self.prev_turn, 4),
+                )
+                self.writer.write(cycle, label, meta=meta)
+                self.stats.kept[label] += 1
+                self.total += 1
+                n_new = 1
+        self.prev_turn = cycle.turn_rad_s
+        if self.alternate and not turned:  # the next cycle turns, back toward the road's direction
+            sign = -1.0 if ev.truth[-1].heading_error > 0 else 1.0
+            if self.rng.random() < 0.5:  # gentle: walked and classified
+                self.turn = sign * float(self.rng.uniform(0.02, self.threshold))
+            else:  # sharp: the scheduler walks it as a turning step, then a straight one
+                self.turn = sign * float(self.rng.uniform(self.threshold + 0.01, 0.8))
+        if self.total >= self.cycles:
+            self.rt.close()
+        elif self.classified >= self.want:
+            self.next_episode()
+        elif cycle.t_end > self.deadline:
+            self.stats.skipped["episode timed out"] += 1
+            self.next_episode()
+        if self.progress:
+            self.progress(n_new, self.stats)
+
+
 def collect(
     world,
     cycles: int,
@@ -141,10 +238,10 @@ def collect(
     Returns the dataset file and the statistics. ``progress(n_new, stats)`` is called after each
     finished gait cycle (n_new = 1 when it was kept, else 0).
     """
+    import asyncio
     import time
 
-    from server.runtime.lockstep import LockstepWalker
-    from server.robot.sim.simulator import SimRobot
+    from server.runtime.supervisor import Runtime
     from server.terrain.dataset import DatasetWriter
 
     if cycles < 1:
@@ -157,82 +254,24 @@ def collect(
         raise ValueError(f"purity must be in (0.5, 1], got {purity}")
     settings = settings or Settings()
     class_map = class_map or ClassMap(road=frozenset({world.road_terrain}))
-    rng = np.random.default_rng(seed)
-    robot = SimRobot(world, settings, seed=seed)
-    speed = settings.gait.default_speed_m_s
-    threshold = settings.tactile.turn_threshold_rad_s
-    stats = CollectStats()
-    walk_m = 0.1 * (2 * episode_cycles + warmup_cycles + 1)  # <= 0.1 m per cycle (0.03-0.045 m/s)
+    rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=False)
     t0 = time.perf_counter()
-    with DatasetWriter(out, world=world.name, session=session) as writer:
-        k = 0
-        total = 0
-        while total < cycles:
-            name = stations[k % len(stations)]
-            k += 1
-            st = draw_station(world, name, rng, walk_m)
-            x, y, h = station_pose(world, st)
-            robot.place(x, y, h)
-            walker = LockstepWalker(robot, settings)
-            walker.gait.command(speed, 0.0)
-            stats.episodes += 1
-            rec = _TickRecorder()
-            sim0 = robot.time
-            alternate = bool(rng.random() < turn_mix)
-            want = warmup_cycles + episode_cycles
-            straight = 0
-            prev_turn = 0.0
-            max_ticks = int(2 * want * 6.0 * settings.gait.tick_hz) + int(settings.gait.stand_s * settings.gait.tick_hz) + 50
-            ticks = 0
-            while straight < want and total < cycles and ticks < max_ticks:
-                out_ = walker.tick()
-                ticks += 1
-                if out_.sample is not None:
-                    rec.add(robot.ground_truth())
-                if out_.cycle is None:
-                    continue
-                label, reason = rec.judge(class_map, purity)
-                n_new = 0
-                # a turning step: above the threshold the runtime does not classify it (§4.2.3)
-                turned = abs(out_.cycle.turn_rad_s) > threshold
-                if alternate and not turned:  # the next cycle turns, back toward the road's direction
-                    h_err = robot.ground_truth().heading_error
-                    sign = -1.0 if h_err > 0 else 1.0
-                    if rng.random() < 0.5:  # a gentle turn, walked and classified by the runtime
-                        rate = float(rng.uniform(0.02, threshold))
-                    else:
-                        rate = float(rng.uniform(threshold + 0.01, 0.8))
-                    walker.gait.command(speed, sign * rate)
-                else:
-                    walker.gait.command(speed, 0.0)
-                if turned:
-                    stats.skipped["turning step"] += 1
-                    prev_turn = out_.cycle.turn_rad_s
-                    continue
-                straight += 1
-                if straight <= warmup_cycles:
-                    stats.skipped["warm-up"] += 1
-                elif label is None:
-                    stats.skipped[reason] += 1
-                else:
-                    meta = dict(walker.truths[-1].as_dict())
-                    meta.update(
-                        station=st.name,
-                        episode=stats.episodes,
-                        sim_seed=seed,
-                        placed=[round(x, 4), round(y, 4), round(h, 2)],
-                        after_turn_rad_s=round(prev_turn, 4),
-                    )
-                    writer.write(out_.cycle, label, meta=meta)
-                    stats.kept[label] += 1
-                    total += 1
-                    n_new = 1
-                prev_turn = out_.cycle.turn_rad_s
-                if progress:
-                    progress(n_new, stats)
-            if ticks >= max_ticks:
-                stats.skipped["episode timed out"] += 1
-            stats.sim_s += robot.time - sim0
-        path = writer.path
-    stats.wall_s = time.perf_counter() - t0
-    return path, stats
+    try:
+        with DatasetWriter(out, world=world.name, session=session) as writer:
+            c = _Collector(
+                rt, writer, world, cycles, np.random.default_rng(seed), seed=seed, episode_cycles=episode_cycles,
+                warmup_cycles=warmup_cycles, turn_mix=turn_mix, purity=purity, stations=stations,
+                class_map=class_map, progress=progress,
+            )
+            sim0 = rt.clock.now()
+            c.next_episode()
+            rt.set_driver(c.command)
+            rt.add_cycle_hook(c.on_cycle)
+            rt.start()
+            asyncio.run(rt.run())
+            path = writer.path
+    finally:
+        rt.backend.close()
+    c.stats.sim_s = rt.clock.now() - sim0
+    c.stats.wall_s = time.perf_counter() - t0
+    return path, c.stats

@@ -1,6 +1,6 @@
 """The simulated robot in real time: a thread that steps the physics paced to the wall clock.
 
-``SimRobot`` is not thread-safe, and in lockstep (server/runtime/lockstep.py) the gait advances it itself.
+``SimRobot`` is not thread-safe, and in lockstep (server/runtime/clock.py) the runtime advances it itself.
 In live mode the world does not wait for the gait: :class:`RealtimeSim` owns the stepping. Its
 thread advances the physics in small chunks (``chunk_s``, a whole number of time steps, ~5 ms)
 and sleeps between them so that simulated time follows ``rate`` x wall time. Every other thread

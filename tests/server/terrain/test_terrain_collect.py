@@ -110,8 +110,8 @@ def test_collect_small_dataset_labels_match_ground_truth(tmp_path, capsys):
     assert seen == set(STATIONS)
     # round-robin over the stations; a skipped (transitional) cycle hands its slot to the next one
     assert sum(summary["kept"].values()) == 10 and set(summary["kept"]) == set(expected.values())
-    # half the episodes alternate turning and straight cycles (§4.2.3); cycles turning above the
-    # threshold are not classified by the runtime, so they are never kept
+    # half the episodes alternate turning and straight cycles (§4.2.3, the runtime's StepScheduler);
+    # cycles turning above the threshold are not classified by the runtime, so they are never kept
     threshold = Settings().tactile.turn_threshold_rad_s
     after_turn = [rec.meta["after_turn_rad_s"] for rec in ds.records]
     assert any(a != 0 for a in after_turn) and any(a == 0 for a in after_turn)
@@ -127,7 +127,8 @@ def test_collect_warmup_and_straight_only(tmp_path):
     ds = read_dataset(path)
     assert [r.meta["station"] for r in ds.records] == ["road", "road", "left", "left"]
     assert {r.label for r in ds.records} == {"wood", "pillows"}
-    assert stats.skipped == {"warm-up": 2} and all(r.meta["after_turn_rad_s"] == 0 for r in ds.records)
+    # per episode: the first step after the standstill (the runtime never classifies it), then one warm-up cycle
+    assert stats.skipped == {"first step": 2, "warm-up": 2} and all(r.meta["after_turn_rad_s"] == 0 for r in ds.records)
 
 
 def test_collect_refuses_bad_arguments(tmp_path, capsys):

@@ -34,9 +34,8 @@ def test_default_model_is_shipped_small_and_loads():
 
 def walk_and_classify(world_name: str, side: int, from_edge_m: float, cycles: int = 5) -> tuple[list[str], list[str]]:
     """Walk straight along the road, the body axis ``from_edge_m`` beyond the road edge on ``side``
-    (+1 left, -1 right; 0: on the centre line)."""
-    from server.runtime.lockstep import LockstepWalker
-    from server.robot.sim.simulator import SimRobot
+    (+1 left, -1 right; 0: on the centre line); the cycles the runtime classifies (not the first)."""
+    from server.experiments.walk import ConstantWalk
     from server.robot.sim.world import load_world
     from server.terrain.stations import Station, station_pose
 
@@ -44,19 +43,24 @@ def walk_and_classify(world_name: str, side: int, from_edge_m: float, cycles: in
     model = load_model(default_model_path())
     world = load_world(world_name)
     lateral_m = side * (world.half_width + from_edge_m)
-    robot = SimRobot(world, settings, seed=FRESH_SEED)
-    robot.place(*station_pose(world, Station("test", 4.0, lateral_m, 0.0)))
-    walker = LockstepWalker(robot, settings)
-    walker.gait.command(settings.gait.default_speed_m_s, 0.0)
     window = CycleWindow(3, min_cycles=1)
     predicted, truth = [], []
-    while len(walker.cycles) < cycles + 1:
-        out = walker.tick()
-        if out.cycle is None or len(walker.cycles) == 1:  # the first step from rest is not steady
-            continue
-        window.push(cycle_features(out.cycle))
+
+    def on_cycle(ev, cycle_truth) -> None:
+        if not ev.classifiable:  # the first step from rest is not steady
+            return
+        window.push(cycle_features(ev.cycle))
         predicted.append(str(model.predict_one(window.combined())))
-        truth.append(walker.truths[-1].terrain_class)
+        truth.append(cycle_truth.terrain_class)
+        if len(predicted) == cycles:
+            w.rt.close()
+
+    start = station_pose(world, Station("test", 4.0, lateral_m, 0.0))
+    w = ConstantWalk.start(world, settings, start=start, seed=FRESH_SEED, on_cycle=on_cycle)
+    try:
+        w.run(10.0 * (cycles + 2))
+    finally:
+        w.close()
     return predicted, truth
 
 

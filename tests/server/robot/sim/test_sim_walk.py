@@ -1,4 +1,5 @@
-"""The simulated PhantomX walking in closed loop: issue 2's "Must show", measured.
+"""The simulated PhantomX walking in closed loop: issue 2's "Must show", measured (the runtime in
+lockstep on a constant command, server/experiments/walk.py).
 
 The long walks are marked slow (CI still runs them); each stays under a minute of wall time on a
 loaded two-core machine.
@@ -13,8 +14,7 @@ import pytest
 from perception.records import FEMUR, TIBIA, TRIPLE_A, TRIPLE_B, joint
 from server.cli.main import main
 from server.config.settings import Settings
-from server.runtime.lockstep import LockstepWalker
-from server.robot.sim.simulator import SimRobot
+from server.experiments.walk import ConstantWalk
 from server.robot.sim.world import load_world
 
 SPEED = Settings().gait.default_speed_m_s
@@ -25,22 +25,20 @@ def walk_json(capsys, *args: str) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
-def walker(world: str, pose=None, seed=0, speed=SPEED, turn=0.0) -> LockstepWalker:
-    s = Settings()
-    robot = SimRobot(load_world(world), s, seed=seed)
-    if pose is not None:
-        robot.place(*pose)
-    w = LockstepWalker(robot, s)
-    w.gait.command(speed, turn)
+def walker(world: str, pose=None, seed=0, speed=SPEED, turn=0.0, on_tick=None) -> ConstantWalk:
+    w = ConstantWalk.start(world, Settings(), speed=speed, turn=turn, start=pose, seed=seed, camera=False)
+    if on_tick is not None:
+        w.rt.add_tick_hook(on_tick)
     return w
 
 
 def test_same_seed_same_trajectory_different_seed_different():
     def trajectory(seed):
-        w = walker("park-straight", seed=seed)
         poses = []
-        w.run(5.0, lambda out: poses.append(w.robot.data.qpos.copy()))
-        return np.array(poses), [c.samples[-1].present for c in w.cycles] or [w.gait.goals]
+        w = walker("park-straight", seed=seed, on_tick=lambda ev: poses.append(w.rt.backend.sim.data.qpos.copy()))
+        w.run(5.0)
+        w.close()
+        return np.array(poses), [c.samples[-1].present for c in w.cycles] or [w.rt.gait.goals]
 
     a, sa = trajectory(3)
     b, sb = trajectory(3)
@@ -77,18 +75,18 @@ def test_a_turn_rate_bends_the_path_accordingly(capsys, turn):
 def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_finds_ground():
     """park-gravel's left verge is gravel 3 cm above the road: walk onto it at 60° to the road."""
     hw = load_world("park-gravel").half_width
-    w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0))
-    g, robot = w.gait, w.robot
     prev = [None]
     ends = []  # (lowered triple, foot contacts) at the end of each D phase
 
-    def on_tick(out):
+    def on_tick(ev):
         ph = g.phase
         if prev[0] in (3, 7) and ph != prev[0]:
-            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, robot.foot_contacts(), out.sample.contact))
+            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, robot.foot_contacts(), ev.out.sample.contact))
         prev[0] = ph
 
-    w.run(25.0, on_tick)
+    w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0), on_tick=on_tick)
+    g, robot = w.rt.gait, w.rt.backend.sim
+    w.run(25.0)
     gt = robot.ground_truth()
     assert gt.foot_terrain.count("gravel") >= 4, gt.foot_terrain  # it is on the verge now
     assert np.rad2deg(w.max_roll) < 10 and np.rad2deg(w.max_pitch) < 10
@@ -111,8 +109,8 @@ def test_front_leg_errors_differ_between_asphalt_grass_dirt_and_the_borders():
         w = walker("park-straight", pose=(0.0, y, 0.0))
         w.run(14.0)
         per = []
-        for c in w.cycles[1:]:  # the first cycle starts from the standing pose
-            assert c.meta["sub_terrain"] == name
+        for c, truth in zip(w.cycles[1:], w.truths[1:]):  # the first cycle starts from the standing pose
+            assert truth.sub_terrain == name
             t, ph, err = c.arrays(joints)
             per.append([err[ph == p].mean(axis=0) for p in range(8)])
         assert len(per) >= 3
