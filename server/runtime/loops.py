@@ -36,7 +36,7 @@ from server.runtime.clock import Clock
 from server.runtime.commands import CommandQueue
 from server.runtime.meters import LoopMeter, next_tick
 from server.runtime.publish import TrackView, snapshot_of
-from server.runtime.rows import CycleRow
+from server.runtime.rows import CycleEvent, CycleRow, TickEvent
 from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot, TrackPoint, VisionView
 from server.runtime.wizard import WizardLink
 from server.vision.facade import Vision
@@ -95,6 +95,9 @@ class Loops:
             "gait": LoopMeter("gait", settings.gait.tick_hz),
             "vision": LoopMeter("vision", settings.camera.fps),
         }
+        self.tick_hooks: list[Callable[[TickEvent], None]] = []
+        self.cycle_hooks: list[Callable[[CycleEvent], None]] = []
+        self.driver: Callable[[], tuple[float, float]] | None = None
         self._snapshot: Snapshot = snapshot_of(self, self.clock.now())
 
     # -- helpers the commands and the wizard use -----------------------------------------------------
@@ -177,7 +180,7 @@ class Loops:
             self.wizard.command(t)
         elif self.mode == Mode.AUTONOMOUS and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
-            self.command_cycle(*self._command_for_next_cycle())
+            self.command_cycle(*(self.driver() if self.driver is not None else self._command_for_next_cycle()))
         present = await self._read_servos()
         await self._guard_bus()
         was_walking = self.gait.stage is Stage.WALK
@@ -192,6 +195,8 @@ class Loops:
         if out.cycle is not None:
             await self._on_cycle(out.cycle, t, gt)
         self._snapshot = snapshot_of(self, t, gt)
+        for hook in self.tick_hooks:
+            hook(TickEvent(t, out, gt))
 
     def _clear_fault(self) -> None:
         controls = self.backend.sim_controls
@@ -248,6 +253,8 @@ class Loops:
         await self.wizard.record(cycle, row, first)
         if pose is not None:
             self.track.append(TrackPoint(t, pose[0], pose[1], row.predicted, row.true_class, row.active_controller))
+        for hook in self.cycle_hooks:
+            hook(CycleEvent(cycle, row, tuple(ticks), self.classify_next and not first))
 
     def _update_switch(self) -> None:
         decision = self.switch.update(self.quality, self.tactile)

@@ -1,4 +1,5 @@
-"""One gait cycle as the experiments report it (``hexroad sim follow`` ``cycles``)."""
+"""One gait cycle as the experiments report it (``hexroad sim follow`` ``cycles``), and the events
+the runtime's hooks see (server/runtime/supervisor.py ``add_tick_hook``, ``add_cycle_hook``)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from control.gait.tripod import GaitOutput
+from perception.records import GaitCycle
 from server.robot.interfaces import GroundTruth
 
 
@@ -68,3 +71,22 @@ class CycleRow:
     def as_dict(self) -> dict[str, Any]:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class TickEvent:
+    """One gait tick, for the tick hooks: robot time, what the gait produced, the ground truth (None on the real robot)."""
+
+    t: float
+    out: GaitOutput
+    truth: GroundTruth | None
+
+
+@dataclass(frozen=True)
+class CycleEvent:
+    """One finished gait cycle, for the cycle hooks; they run before the next cycle is commanded."""
+
+    cycle: GaitCycle
+    row: CycleRow
+    truth: tuple[GroundTruth, ...]  # at each tick of the cycle (sim), () on the real robot
+    classifiable: bool  # goes to the classifier: not a turning step (§4.2.3) nor the first after a standstill

@@ -7,22 +7,29 @@ here are its construction (simulator or real robot) and its commands.
 Commands (start, stop, mode, teleop, ...) may come from any thread; they are validated at once
 (ValueError naming the field, nothing changed) and applied at the start of the next gait tick
 (server/runtime/commands.py). ``stop`` halts the gait on that tick.
+
+Hooks (``add_tick_hook``, ``add_cycle_hook``) see each gait tick and each finished cycle with its
+ground truth; a driver (``set_driver``) gives the next cycle's (speed, turn) in autonomous mode in
+place of the controllers, through the same §4.2.3 alternation. `hexroad sim walk` and `terrain
+collect` run the runtime in lockstep this way: it is the only gait loop.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from control.fusion import Controller
 from control.tactile import StepScheduler, TactileController
 from server.config.settings import ConfigError, Settings
 from server.learning.session import LearningSession
 from server.robot.interfaces import CameraFault
+from server.robot.sim.world import World
 from server.runtime.clock import Clock, LiveClock, LockstepClock
 from server.runtime.commands import finite
 from server.runtime.loops import Loops
+from server.runtime.rows import CycleEvent, TickEvent
 from server.runtime.snapshot import Mode
 from server.terrain.dataset import load_terrain_model
 from server.vision.facade import Vision
@@ -35,7 +42,7 @@ class Runtime(Loops):
     @classmethod
     def for_sim(
         cls,
-        world: str | Path,
+        world: str | Path | World,
         settings: Settings | None = None,
         *,
         lockstep: bool = False,
@@ -44,7 +51,7 @@ class Runtime(Loops):
         start: tuple[float, float, float] | None = None,
         camera: bool = True,
     ) -> Runtime:
-        """The simulated robot in ``world`` (a shipped name or a TOML file), live or in lockstep.
+        """The simulated robot in ``world`` (a shipped name, a TOML file or a World), live or in lockstep.
 
         ``camera=False`` renders nothing (blind tactile experiments run several times faster)."""
         from server.robot.sim.backend import SimBackend, sim_settings
@@ -281,6 +288,19 @@ class Runtime(Loops):
 
     def close(self) -> None:
         self.closing = True
+
+    def add_tick_hook(self, fn: Callable[[TickEvent], None]) -> None:
+        """Call ``fn`` after every gait tick, its snapshot published (in the gait loop: it must be quick)."""
+        self.tick_hooks.append(fn)
+
+    def add_cycle_hook(self, fn: Callable[[CycleEvent], None]) -> None:
+        """Call ``fn`` after every finished gait cycle, before the next one is commanded."""
+        self.cycle_hooks.append(fn)
+
+    def set_driver(self, fn: Callable[[], tuple[float, float]] | None) -> None:
+        """In autonomous mode, ``fn()`` gives (speed, turn) for the next cycle in place of the active
+        controller, through the §4.2.3 alternation; asked at every tick between cycles. None: the controllers."""
+        self.driver = fn
 
     def add_scenario_events(self, events: list[Any]) -> None:
         """Timed events (server/experiments/scenario.py Event) run by the scenario loop."""

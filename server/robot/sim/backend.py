@@ -53,17 +53,17 @@ class SimBackend:
     @classmethod
     def open(
         cls,
-        world: str | Path,
+        world: str | Path | World,
         settings: Settings,
         *,
         seed: int | None = None,
         start: tuple[float, float, float] | None = None,
         camera: bool = True,
     ) -> SimBackend:
-        """The robot in ``world`` (a shipped name or a TOML file), at ``start`` or the world's start.
+        """The robot in ``world`` (a shipped name, a TOML file or a World), at ``start`` or the world's start.
 
         ``camera=False`` renders nothing (blind tactile experiments run several times faster)."""
-        w = load_world(world)
+        w = load_world(world) if isinstance(world, (str, Path)) else world
         robot = SimRobot(w, settings, seed=seed)
         if start is not None:
             robot.place(*start)

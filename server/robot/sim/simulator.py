@@ -1,7 +1,7 @@
 """The simulated PhantomX in a world: physics, AX-12A servos, ground truth, placement.
 
 ``SimRobot`` owns the MuJoCo model and data. It is not thread-safe: one thread (the runtime's
-gait loop, or a lockstep driver) calls ``advance`` and the bus methods. The camera renders from a
+gait loop, live or in lockstep) calls ``advance`` and the bus methods. The camera renders from a
 copy of the state (``state_copy``) in its own thread (sim/camera.py).
 """
 
@@ -16,6 +16,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from control.gait.kinematics import RAD_PER_TICK, LegGeometry  # noqa: E402
+from control.gait.tripod import neutral_stance  # noqa: E402
 from perception.records import LEGS  # noqa: E402
 from server.config.settings import Settings  # noqa: E402
 from server.robot.interfaces import GroundTruth  # noqa: E402  (re-exported: the sim's record)
@@ -124,17 +125,24 @@ class SimRobot:
         return self.data.qpos[self._qadr].copy()
 
     # -- placement -------------------------------------------------------------------------------
-    def place(self, x: float, y: float, heading_deg: float, height_m: float | None = None) -> None:
-        """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard)."""
+    def place(
+        self, x: float, y: float, heading_deg: float, height_m: float | None = None, *, keep_time: bool = False
+    ) -> None:
+        """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard).
+
+        The physics clock restarts at 0 unless ``keep_time`` (a runtime in lockstep steps the physics
+        up to its own time: after a placement at 0 it replays that time standing)."""
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
-        from control.gait.tripod import neutral_stance
 
         g = self.settings.gait
         feet = neutral_stance(self.settings.gait.params(), self.geometry)
         q = self.geometry.ik(feet)
         d = self.data
+        t = d.time
         mujoco.mj_resetData(self.model, d)
+        if keep_time:
+            d.time = t
         yaw = np.deg2rad(heading_deg)
         c, s = np.cos(yaw), np.sin(yaw)
         world_feet = np.array([[x + c * f[0] - s * f[1], y + s * f[0] + c * f[1]] for f in feet])
