@@ -1,12 +1,13 @@
 # Two set-up commands for a fresh machine with only python3:
 #   make run    install, then serve the simulated robot (dashboard + REST)
-#   make test   install, then run the whole test suite
+#   make test   install, lint, then run the whole test suite (what CI runs)
+#   make lint   ruff (lint + format check) and mypy only
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: install run test system-deps
+.PHONY: install run lint test system-deps
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -23,5 +24,12 @@ system-deps:
 run: system-deps install
 	$(BIN)/hexroad serve
 
-test: system-deps install
-	$(BIN)/python -m pytest -q
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+# Both cores; --dist loadgroup hands tests out one by one (the closed-loop simulator tests take
+# minutes each, so file-level scheduling would leave a core idle) and keeps each xdist_group on one worker.
+test: system-deps install lint
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
