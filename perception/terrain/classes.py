@@ -25,9 +25,9 @@ off road           road                Off_left
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Iterable, Mapping
 
 
 class TerrainClass(StrEnum):
@@ -95,5 +95,5 @@ class ClassMap:
         return {"road": sorted(self.road), "overrides": dict(self.overrides)}
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "ClassMap":
+    def from_dict(cls, d: Mapping) -> ClassMap:
         return cls(road=frozenset(d.get("road", ())), overrides=dict(d.get("overrides", {})))

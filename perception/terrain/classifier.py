@@ -22,8 +22,9 @@ another feature version, a foreign or corrupt file → :class:`TerrainModelError
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from sklearn.model_selection import StratifiedKFold
@@ -86,7 +87,7 @@ def make_pipeline(c: float = 10.0, gamma: str | float = "scale") -> Pipeline:
 
 
 def validate_training_data(
-    x: np.ndarray, labels: Sequence[str], min_per_class: int = MIN_CYCLES_PER_CLASS
+    x: np.ndarray, labels: Sequence[str] | np.ndarray, min_per_class: int = MIN_CYCLES_PER_CLASS
 ) -> tuple[np.ndarray, np.ndarray]:
     """(x, labels) as arrays, or TrainingError naming the problem."""
     x = np.asarray(x, dtype=float)
@@ -113,7 +114,7 @@ def validate_training_data(
 
 def train(
     x: np.ndarray,
-    labels: Sequence[str],
+    labels: Sequence[str] | np.ndarray,
     *,
     class_map: ClassMap | None = None,
     c: float = 10.0,
@@ -140,7 +141,7 @@ def train(
 
 def cross_validate(
     x: np.ndarray,
-    labels: Sequence[str],
+    labels: Sequence[str] | np.ndarray,
     *,
     folds: int = 2,
     class_map: ClassMap | None = None,

@@ -47,9 +47,10 @@ change of terrain shows fully only after 3 cycles, which is the seed's own lag.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
+
 from perception.records import FRONT_LEG_JOINTS, LEGS, PHASES, GaitCycle
 
 #: Bump when anything changes the meaning of a feature vector; models of another version are refused.
@@ -68,9 +69,7 @@ class FeatureError(ValueError):
 
 def feature_names(joints: Sequence[int] = FRONT_LEG_JOINTS) -> list[str]:
     """Names of the 240 features in order, e.g. ``"LF.coxa/BL/min"``."""
-    return [
-        f"{LEGS[j // 3]}.{_PART[j % 3]}/{ph}/{st}" for j in joints for ph in PHASES for st in STATS
-    ]
+    return [f"{LEGS[j // 3]}.{_PART[j % 3]}/{ph}/{st}" for j in joints for ph in PHASES for st in STATS]
 
 
 def cycle_features(cycle: GaitCycle, resample_hz: float = RESAMPLE_HZ) -> np.ndarray:
@@ -160,9 +159,7 @@ def _resample(t: np.ndarray, err: np.ndarray, at: np.ndarray, where: str) -> np.
     counts = valid.sum(axis=0)
     if counts.min() < 2:
         k = int(np.argmin(counts))
-        raise FeatureError(
-            f"{where}: servo {k} ({_servo_name(k)}) has {int(counts[k])} valid reads, need at least 2"
-        )
+        raise FeatureError(f"{where}: servo {k} ({_servo_name(k)}) has {int(counts[k])} valid reads, need at least 2")
     ns = err.shape[1]
     vt = valid.T  # servo-major flattening
     x = np.broadcast_to(t, (ns, t.shape[0]))[vt]
@@ -191,9 +188,9 @@ def _resample(t: np.ndarray, err: np.ndarray, at: np.ndarray, where: str) -> np.
         m[last[two]] = delta[first[two]]
     more = ~two
     if more.any():
-        f, l = first[more], last[more]
-        m[f] = _edge(h[f], h[f + 1], delta[f], delta[f + 1])
-        m[l] = _edge(h[l - 1], h[l - 2], delta[l - 1], delta[l - 2])
+        fst, lst = first[more], last[more]
+        m[fst] = _edge(h[fst], h[fst + 1], delta[fst], delta[fst + 1])
+        m[lst] = _edge(h[lst - 1], h[lst - 2], delta[lst - 1], delta[lst - 2])
     # Evaluate: one searchsorted over servo-offset times.
     span = float(t[-1] - t[0]) + 1.0
     off = np.repeat(np.arange(ns) * span, counts)

@@ -9,8 +9,10 @@ Confusion matrices: rows = true class, columns = predicted class, counts of gait
 from __future__ import annotations
 
 import io
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +59,7 @@ class ClassificationReport:
 
 
 def build_report(
-    true_sub: Sequence[str], pred_sub: Sequence[str], class_map: ClassMap, kind: str
+    true_sub: Sequence[str] | np.ndarray, pred_sub: Sequence[str] | np.ndarray, class_map: ClassMap, kind: str
 ) -> ClassificationReport:
     true_sub = np.asarray(true_sub, dtype=str)
     pred_sub = np.asarray(pred_sub, dtype=str)
@@ -101,7 +103,7 @@ def accuracy_by_turn(
     if not (turn.shape == ok.shape):
         raise ValueError(f"accuracy_by_turn: {turn.size} turn rates for {ok.size} predictions")
     rows = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         sel = (turn >= lo) & (turn < hi)
         n = int(sel.sum())
         if n:
@@ -119,7 +121,9 @@ def turn_table_text(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
-def _confusion(true: np.ndarray, pred: np.ndarray, labels: list[str]) -> tuple[list[list[int]], dict[str, float | None]]:
+def _confusion(
+    true: np.ndarray, pred: np.ndarray, labels: list[str]
+) -> tuple[list[list[int]], dict[str, float | None]]:
     index = {lab: i for i, lab in enumerate(labels)}
     m = np.zeros((len(labels), len(labels)), dtype=int)
     for t, p in zip(true, pred):
@@ -134,7 +138,9 @@ def _table(labels: list[str], m: list[list[int]], recall: dict[str, float | None
     lines = [" " * w + "".join(f"{s:>{w}}" for s in labels) + f"{'recall':>{w}}"]
     for lab, row in zip(labels, m):
         r = recall[lab]
-        lines.append(f"{lab:<{w}}" + "".join(f"{v:>{w}d}" for v in row) + (f"{r:>{w}.1%}" if r is not None else f"{'-':>{w}}"))
+        lines.append(
+            f"{lab:<{w}}" + "".join(f"{v:>{w}d}" for v in row) + (f"{r:>{w}.1%}" if r is not None else f"{'-':>{w}}")
+        )
     return lines
 
 
@@ -161,7 +167,9 @@ def confusion_png(report: ClassificationReport, dpi: int = 100) -> bytes:
         ax.set_title(title)
         for i in range(a.shape[0]):
             for j in range(a.shape[1]):
-                ax.text(j, i, f"{int(a[i, j])}", ha="center", va="center", color="white" if norm[i, j] > 0.5 else "black")
+                ax.text(
+                    j, i, f"{int(a[i, j])}", ha="center", va="center", color="white" if norm[i, j] > 0.5 else "black"
+                )
     fig.suptitle(f"terrain classification, {report.kind}, {report.n_cycles} gait cycles")
     fig.tight_layout()
     buf = io.BytesIO()

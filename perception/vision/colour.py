@@ -55,11 +55,11 @@ def delta_e(hsv_e: np.ndarray, hsv_l: np.ndarray) -> np.ndarray:
 
     The hue difference is the shorter way round the 180-unit circle.
     """
-    e = np.asarray(hsv_e, dtype=np.float64)
-    l = np.asarray(hsv_l, dtype=np.float64)
-    dh = np.abs(e[..., 0] - l[..., 0])
+    he = np.asarray(hsv_e, dtype=np.float64)
+    hl = np.asarray(hsv_l, dtype=np.float64)
+    dh = np.abs(he[..., 0] - hl[..., 0])
     dh = np.minimum(dh, 180.0 - dh)
-    return np.sqrt(dh**2 + (e[..., 1] - l[..., 1]) ** 2 / 4.0 + (e[..., 2] - l[..., 2]) ** 2 / 16.0)
+    return np.sqrt(dh**2 + (he[..., 1] - hl[..., 1]) ** 2 / 4.0 + (he[..., 2] - hl[..., 2]) ** 2 / 16.0)
 
 
 def learn(table: np.ndarray | None, rgb_pixels: np.ndarray, threshold: float) -> np.ndarray:
@@ -84,9 +84,7 @@ def learn(table: np.ndarray | None, rgb_pixels: np.ndarray, threshold: float) ->
     return out
 
 
-def learn_bottom_centre(
-    rgb: np.ndarray, threshold: float, width_frac: float, height_frac: float
-) -> np.ndarray:
+def learn_bottom_centre(rgb: np.ndarray, threshold: float, width_frac: float, height_frac: float) -> np.ndarray:
     """Autonomous learning (§4.3.1): a fresh table from the bottom-centre region of ``rgb``.
 
     The seed resets the table to zeros every N frames and relearns from the region the robot

@@ -36,16 +36,14 @@ is not rounded.
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import cv2
 import numpy as np
 
 from perception.vision.image import check_rgb
 
-U = np.array(
-    [[1 / np.sqrt(2), -1 / np.sqrt(2), 0.0], [1 / np.sqrt(6), 1 / np.sqrt(6), -2 / np.sqrt(6)]]
-)  # Eq. 4.10
+U = np.array([[1 / np.sqrt(2), -1 / np.sqrt(2), 0.0], [1 / np.sqrt(6), 1 / np.sqrt(6), -2 / np.sqrt(6)]])  # Eq. 4.10
 TAIL = 0.05  # fraction of the darkest and of the brightest pixels cut before the entropy (Alg. 4.2)
 SCOTT = 3.5  # Scott's rule constant (Eq. 4.12; Alg. 4.2 writes 3.49)
 ANGLES = np.arange(0, 181, dtype=np.float64)  # candidate θ [deg] (Alg. 4.2)
@@ -135,9 +133,7 @@ def chi_dithered(rgb: np.ndarray, seed: int | None = 0) -> np.ndarray:
     return cv2.transform(np.log(x), _U32)
 
 
-def entropy_curve_exact(
-    images: Sequence[np.ndarray], angles: np.ndarray = ANGLES, seed: int | None = 0
-) -> np.ndarray:
+def entropy_curve_exact(images: Sequence[np.ndarray], angles: np.ndarray = ANGLES, seed: int | None = 0) -> np.ndarray:
     """Entropy [bit] of the invariant of all ``images`` pooled, per angle: the exact reference (slow)."""
     chis = np.concatenate([chi_dithered(im, seed).reshape(-1, 2).astype(np.float64) for im in images])
     t = np.deg2rad(np.asarray(angles, dtype=np.float64))
@@ -197,7 +193,7 @@ def entropy_curve(
         return out
     cos, sin = np.cos(t), np.sin(t)
     # 1. level range per angle from a strided sample: one matrix product, one partition
-    sample = chis[:: _STRIDE] if n_all >= 40 * _STRIDE else chis
+    sample = chis[::_STRIDE] if n_all >= 40 * _STRIDE else chis
     proj = np.stack([cos, sin]).T.astype(np.float32) @ sample.T  # (A, m), one row per angle
     m = proj.shape[1]
     i_lo, i_hi = int(0.025 * (m - 1)), int(np.ceil(0.975 * (m - 1)))

@@ -110,7 +110,9 @@ def threshold_fixed(eq: np.ndarray, tau: float, invert: bool = False) -> np.ndar
     return (eq <= tau).astype(np.uint8)
 
 
-def threshold_roi(inv: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5) -> np.ndarray:
+def threshold_roi(
+    inv: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5
+) -> np.ndarray:
     """Adaptive threshold: 1 where |I - μ_R| <= σ_R / √outside, μ_R, σ_R of the bottom-centre region.
 
     Chebyshev: P(|X - μ| >= k σ) <= 1/k², so with k = 1/√outside at least 1 - outside of the

@@ -15,8 +15,8 @@ tactile controller instead of stopping the robot.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 import cv2
 import numpy as np
@@ -95,4 +95,3 @@ def fit(images: Iterable[np.ndarray], min_sigma: float = 1.0) -> QualityModel:
         mu_c=float(np.mean(c)),
         sigma_c=max(float(np.std(c, ddof=1)), min_sigma),
     )
-

@@ -71,7 +71,9 @@ def render(
     refl = np.where(road[..., None], ROAD, VERGE)
     refl = refl * np.exp(texture * rng.standard_normal((height, width, 1)))  # brightness texture
     refl = refl * np.exp(0.5 * texture * rng.standard_normal((height, width, 3)))  # slight colour texture
-    light = np.where(shadow[..., None], shadow_intensity * wien(t_sky) / wien(t_sky).max(), wien(t_sun) / wien(t_sun).max())
+    light = np.where(
+        shadow[..., None], shadow_intensity * wien(t_sky) / wien(t_sky).max(), wien(t_sun) / wien(t_sun).max()
+    )
     sigma = 0.85 + 0.15 * rng.random((height, width, 1))  # Lambertian shading
     raw = sigma * light * refl * Q
     scale = 230.0 / np.percentile(raw, 99.5)
