@@ -67,8 +67,8 @@ def track_segments(track: Any, capacity: int = TRACK_CAPACITY, z: float = 0.03) 
     updates one node in place: a node removed and re-added under its name, or given arrays of a
     new length, is drawn white by the viser client.
     """
-    pts = np.array([[p.x, p.y, z] for p in track], dtype=np.float32).reshape(-1, 3)[-(capacity + 1):]
-    terr = [p.terrain for p in track][-(capacity + 1):]
+    pts = np.array([[p.x, p.y, z] for p in track], dtype=np.float32).reshape(-1, 3)[-(capacity + 1) :]
+    terr = [p.terrain for p in track][-(capacity + 1) :]
     segs = np.zeros((capacity, 2, 3), dtype=np.float32)
     cols = np.zeros((capacity, 2, 3), dtype=np.uint8)
     if len(pts) == 0:
@@ -115,7 +115,11 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
         tint = np.array([40, 120, 255], dtype=np.uint16)
         img[m] = ((img[m].astype(np.uint16) * 3 + tint) // 4).astype(np.uint8)
         if len(v.path_rows):
-            pts = np.column_stack([np.asarray(v.path_centers, float), np.asarray(v.path_rows, float)]).round().astype(np.int32)
+            pts = (
+                np.column_stack([np.asarray(v.path_centers, float), np.asarray(v.path_rows, float)])
+                .round()
+                .astype(np.int32)
+            )
             cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, (255, 40, 40), 2, cv2.LINE_AA)
     h, w = img.shape[:2]
     # steering: an arrow from the bottom centre, turned by the commanded turn rate
@@ -128,7 +132,9 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
     cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     if snap.faults:
-        cv2.putText(img, ",".join(snap.faults), (6, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA)
+        cv2.putText(
+            img, ",".join(snap.faults), (6, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA
+        )
     return img
 
 
@@ -146,7 +152,8 @@ def learning_markdown(view: dict | None) -> str:
     got = ", ".join(f"{k} {v}" for k, v in view["collected"].items())
     lines = [
         f"**{view['state']}** — {view['message']}",
-        f"- terrain {min(view['terrain_index'] + 1, len(view['terrains']))} of {len(view['terrains'])}, {view['cycles']} cycles each, {view['drive']}",
+        f"- terrain {min(view['terrain_index'] + 1, len(view['terrains']))} of {len(view['terrains'])}, "
+        f"{view['cycles']} cycles each, {view['drive']}",
         f"- kept cycles: {got}" + (f" ({view['discarded']} discarded)" if view["discarded"] else ""),
         f"- into `{view['out']}`",
     ]
@@ -158,13 +165,23 @@ def learning_markdown(view: dict | None) -> str:
 def status_markdown(snap: Snapshot) -> str:
     s = snap.status()
     pose = s["pose"]
-    loops = " · ".join(f"{k} {v['rate_hz']:.1f}/{v['target_hz']:.0f} Hz (late p99 {v['lateness_p99_ms']:.1f} ms)" for k, v in s["loops"].items())
+    loops = " · ".join(
+        f"{k} {v['rate_hz']:.1f}/{v['target_hz']:.0f} Hz (late p99 {v['lateness_p99_ms']:.1f} ms)"
+        for k, v in s["loops"].items()
+    )
     rows = [
         ("mode", f"**{s['mode']}** ({s['controller']})" + (" — walking" if s["running"] else " — halted")),
         ("active controller", f"**{s['active_controller']}**"),
-        ("terrain predicted / true", f"**{s['terrain']}** / {s['true_terrain'] or '–'} ({s['true_sub_terrain'] or '–'})"),
+        (
+            "terrain predicted / true",
+            f"**{s['terrain']}** / {s['true_terrain'] or '–'} ({s['true_sub_terrain'] or '–'})",
+        ),
         ("image quality", f"{s['image_quality']:.2f}"),
-        ("steering", f"v {s['steering']['v']:.3f} m/s, ω {s['steering']['omega']:+.3f} rad/s (tactile {s['tactile_steering']:+.3f})"),
+        (
+            "steering",
+            f"v {s['steering']['v']:.3f} m/s, ω {s['steering']['omega']:+.3f} rad/s "
+            f"(tactile {s['tactile_steering']:+.3f})",
+        ),
         ("pose", "–" if pose is None else f"x {pose['x']:.2f} m, y {pose['y']:.2f} m, {pose['heading_deg']:.0f}°"),
         ("gait", f"cycle {s['gait_cycle']}, phase {s['phase'] or '–'}, bus {s['bus_health']}"),
         ("loops", loops or "–"),
@@ -176,7 +193,14 @@ def status_markdown(snap: Snapshot) -> str:
 class Dashboard:
     """A viser server over a runtime; ``start()`` binds and returns the real port."""
 
-    def __init__(self, runtime: Any, *, host: str = "127.0.0.1", port: int = 8080, teleop_url: str | None = None) -> None:
+    # Set by _loop (the update thread) before _update reads them.
+    _last_frame: int
+    _last_image: float
+    _last_plot: float
+
+    def __init__(
+        self, runtime: Any, *, host: str = "127.0.0.1", port: int = 8080, teleop_url: str | None = None
+    ) -> None:
         self.rt = runtime
         self.host = host
         self.requested_port = port
@@ -207,10 +231,10 @@ class Dashboard:
         return f"http://{self.host}:{self.port}"
 
     def start(self) -> int:
-        import viser
-
         import contextlib
         import sys
+
+        import viser
 
         with contextlib.redirect_stdout(sys.stderr):  # viser's URL banner: keep stdout for JSON and our own lines
             self.server = viser.ViserServer(host=self.host, port=self.requested_port, label="hexroad", verbose=False)
@@ -232,7 +256,9 @@ class Dashboard:
 
         srv = self.server
         rt = self.rt
-        srv.gui.configure_theme(control_width="large", dark_mode=False, show_share_button=False, brand_color=(40, 100, 245))
+        srv.gui.configure_theme(
+            control_width="large", dark_mode=False, show_share_button=False, brand_color=(40, 100, 245)
+        )
         srv.scene.set_up_direction("+z")
         world = getattr(rt, "world", None)
         self._world_center = np.zeros(3)
@@ -240,22 +266,55 @@ class Dashboard:
             img, (x0, y0, x1, y1) = terrain_map(world)
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             self._world_center = np.array([cx, cy, 0.0])
-            srv.scene.add_image("/world/terrain", img, x1 - x0, y1 - y0, format="png", position=(cx, cy, -0.005), receive_shadow=True, cast_shadow=False)
+            srv.scene.add_image(
+                "/world/terrain",
+                img,
+                x1 - x0,
+                y1 - y0,
+                format="png",
+                position=(cx, cy, -0.005),
+                receive_shadow=True,
+                cast_shadow=False,
+            )
             for i, ob in enumerate(world.spec.obstacle):
                 x, y = ob.position
                 sc = ob.scale
                 if ob.kind == "tree":
-                    srv.scene.add_cylinder(f"/world/obstacles/{i}/trunk", 0.08 * sc, 1.2 * sc, (110, 75, 45), position=(x, y, 0.6 * sc))
-                    srv.scene.add_icosphere(f"/world/obstacles/{i}/crown", 0.6 * sc, (50, 120, 45), position=(x, y, 1.5 * sc), flat_shading=True, subdivisions=1)
+                    srv.scene.add_cylinder(
+                        f"/world/obstacles/{i}/trunk", 0.08 * sc, 1.2 * sc, (110, 75, 45), position=(x, y, 0.6 * sc)
+                    )
+                    srv.scene.add_icosphere(
+                        f"/world/obstacles/{i}/crown",
+                        0.6 * sc,
+                        (50, 120, 45),
+                        position=(x, y, 1.5 * sc),
+                        flat_shading=True,
+                        subdivisions=1,
+                    )
                 elif ob.kind == "bush":
-                    srv.scene.add_icosphere(f"/world/obstacles/{i}/bush", 0.35 * sc, (60, 130, 50), position=(x, y, 0.25 * sc), flat_shading=True, subdivisions=1)
+                    srv.scene.add_icosphere(
+                        f"/world/obstacles/{i}/bush",
+                        0.35 * sc,
+                        (60, 130, 50),
+                        position=(x, y, 0.25 * sc),
+                        flat_shading=True,
+                        subdivisions=1,
+                    )
                 else:
-                    srv.scene.add_box(f"/world/obstacles/{i}/bench", (140, 100, 60), (1.2 * sc, 0.4 * sc, 0.45 * sc), position=(x, y, 0.22 * sc), wxyz=_yaw_wxyz(math.radians(ob.yaw_deg)))
+                    srv.scene.add_box(
+                        f"/world/obstacles/{i}/bench",
+                        (140, 100, 60),
+                        (1.2 * sc, 0.4 * sc, 0.45 * sc),
+                        position=(x, y, 0.22 * sc),
+                        wxyz=_yaw_wxyz(math.radians(ob.yaw_deg)),
+                    )
         body_h = rt.settings.gait.body_height_m
         self._robot = srv.scene.add_frame("/robot", show_axes=False, position=(0, 0, body_h))
         srv.scene.add_box("/robot/body", (35, 35, 40), (0.30, 0.17, 0.045))
         srv.scene.add_box("/robot/nose", (245, 200, 0), (0.03, 0.08, 0.05), position=(0.16, 0.0, 0.01))
-        self._legs = srv.scene.add_line_segments("/robot/legs", self._leg_segments(np.tile([0.0, 0.3, 1.4], 6)), (200, 200, 205), thickness=0.014)
+        self._legs = srv.scene.add_line_segments(
+            "/robot/legs", self._leg_segments(np.tile([0.0, 0.3, 1.4], 6)), (200, 200, 205), thickness=0.014
+        )
         self._track = srv.scene.add_line_segments("/track", *track_segments(()), thickness=0.05, visible=False)
         self._track_key: tuple = ()
         srv.scene.add_grid("/grid", width=40, height=40, cell_size=1.0, position=(0, 0, -0.01), visible=world is None)
@@ -264,7 +323,11 @@ class Dashboard:
         def _(client: Any) -> None:
             snap = rt.snapshot()
             x, y, yaw = snap.pose if snap.pose is not None else (0.0, 0.0, 0.0)
-            client.camera.position = (x - 1.5 * math.cos(yaw) + 0.5 * math.sin(yaw), y - 1.5 * math.sin(yaw) - 0.5 * math.cos(yaw), 0.9)
+            client.camera.position = (
+                x - 1.5 * math.cos(yaw) + 0.5 * math.sin(yaw),
+                y - 1.5 * math.sin(yaw) - 0.5 * math.cos(yaw),
+                0.9,
+            )
             client.camera.look_at = (x + 0.6 * math.cos(yaw), y + 0.6 * math.sin(yaw), 0.0)
             client.camera.up_direction = (0.0, 0.0, 1.0)
 
@@ -274,9 +337,13 @@ class Dashboard:
                 self._set_drive(None)  # nobody watching: the dashboard stops driving
 
         gui = srv.gui
-        gui.add_markdown("**hexroad** — road following by vision and touch" + (f" · [teleop page]({self.teleop_url})" if self.teleop_url else ""))
+        gui.add_markdown(
+            "**hexroad** — road following by vision and touch"
+            + (f" · [teleop page]({self.teleop_url})" if self.teleop_url else "")
+        )
         legend = " ".join(
-            f'<span style="display:inline-block;width:.8em;height:.8em;background:rgb{c};margin:0 .25em 0 .6em;border-radius:2px"></span>{k}'
+            '<span style="display:inline-block;width:.8em;height:.8em;'
+            f'background:rgb{c};margin:0 .25em 0 .6em;border-radius:2px"></span>{k}'
             for k, c in TERRAIN_COLOURS.items()
         )
         gui.add_html(f'<div style="font-size:0.85em;padding:0 0 .3em .2em">track by predicted terrain:{legend}</div>')
@@ -285,7 +352,11 @@ class Dashboard:
             b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
             self._mode = gui.add_dropdown("Mode", list(MODES), initial_value=rt.snapshot().mode)
             self._controller = gui.add_dropdown("Controller", list(CONTROLLERS), initial_value=rt.snapshot().controller)
-            drive = gui.add_button_group("Teleop", ["◀", "▲", "■", "▼", "▶"], hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard")
+            drive = gui.add_button_group(
+                "Teleop",
+                ["◀", "▲", "■", "▼", "▶"],
+                hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard",
+            )
         self._message = gui.add_markdown("")
 
         @b_start.on_click
@@ -310,7 +381,9 @@ class Dashboard:
         @drive.on_click
         def _(ev: Any) -> None:
             lim = _limits(rt)
-            v, w = {"◀": (0.0, 1.0), "▲": (1.0, 0.0), "▼": (-1.0, 0.0), "▶": (0.0, -1.0), "■": (0.0, 0.0)}[ev.target.value]
+            v, w = {"◀": (0.0, 1.0), "▲": (1.0, 0.0), "▼": (-1.0, 0.0), "▶": (0.0, -1.0), "■": (0.0, 0.0)}[
+                ev.target.value
+            ]
             if v == 0 and w == 0:
                 self._set_drive(None)
                 self._command(rt.teleop, 0.0, 0.0)
@@ -340,25 +413,49 @@ class Dashboard:
         self._build_learning(gui, rt)
         with gui.add_folder("Camera"):
             cam = self.rt.settings.camera
-            self._image = gui.add_image(np.zeros((cam.height, cam.width, 3), np.uint8), label="camera: road mask (blue), path (red), steering (yellow)", format="jpeg", jpeg_quality=self.rt.settings.service.jpeg_quality)
+            self._image = gui.add_image(
+                np.zeros((cam.height, cam.width, 3), np.uint8),
+                label="camera: road mask (blue), path (red), steering (yellow)",
+                format="jpeg",
+                jpeg_quality=self.rt.settings.service.jpeg_quality,
+            )
         with gui.add_folder("State"):
             self._status = gui.add_markdown("")
         with gui.add_folder("Time series"):
             z = np.zeros(1)
             self._plot_q = gui.add_uplot(
                 (z, z, z),
-                (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="image quality", stroke="#1f77b4", width=2), viser.uplot.Series(label="tactile active", stroke="#d62728", width=2, fill="rgba(214,39,40,0.12)")),
-                title="image quality, active controller", aspect=2.4, scales=_XS,
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    viser.uplot.Series(label="image quality", stroke="#1f77b4", width=2),
+                    viser.uplot.Series(label="tactile active", stroke="#d62728", width=2, fill="rgba(214,39,40,0.12)"),
+                ),
+                title="image quality, active controller",
+                aspect=2.4,
+                scales=_XS,
             )
             self._plot_s = gui.add_uplot(
                 (z, z, z, z),
-                (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="ω cmd", stroke="#111", width=2), viser.uplot.Series(label="ω visual", stroke="#1f77b4"), viser.uplot.Series(label="θ̇ tactile", stroke="#d62728")),
-                title="steering [rad/s]", aspect=2.4, scales=_XS,
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    viser.uplot.Series(label="ω cmd", stroke="#111", width=2),
+                    viser.uplot.Series(label="ω visual", stroke="#1f77b4"),
+                    viser.uplot.Series(label="θ̇ tactile", stroke="#d62728"),
+                ),
+                title="steering [rad/s]",
+                aspect=2.4,
+                scales=_XS,
             )
             self._plot_t = gui.add_uplot(
                 (z, z, z),
-                (viser.uplot.Series(label="t [s]"), viser.uplot.Series(label="predicted", stroke="#ff9600", width=2), viser.uplot.Series(label="true", stroke="#888", dash=(4, 4))),
-                title="terrain: Off 2 · Off_left 1 · On 0 · Off_right −1", aspect=2.4, scales=_XS,
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    viser.uplot.Series(label="predicted", stroke="#ff9600", width=2),
+                    viser.uplot.Series(label="true", stroke="#888", dash=(4, 4)),
+                ),
+                title="terrain: Off 2 · Off_left 1 · On 0 · Off_right −1",
+                aspect=2.4,
+                scales=_XS,
             )
 
     # -- commands -----------------------------------------------------------------------------
@@ -366,12 +463,27 @@ class Dashboard:
         """The learning wizard (§4.4.4, Fig. 4.6): plan, start, and the user's steps."""
         ls = rt.settings.learning
         with gui.add_folder("Learning", expand_by_default=False):
-            terrains = gui.add_text("Terrains", ", ".join(default_terrains(rt.world)), hint="sub-terrains in walking order; 'left-right' for a border (Table 5.1)")
+            terrains = gui.add_text(
+                "Terrains",
+                ", ".join(default_terrains(rt.world)),
+                hint="sub-terrains in walking order; 'left-right' for a border (Table 5.1)",
+            )
             cycles = gui.add_number("Cycles per terrain", ls.cycles_per_terrain, min=5, max=1000, step=1)
             drive = gui.add_dropdown("Drive", ["semi-autonomous", "manual"], initial_value=ls.drive)
             b_learn = gui.add_button("Start learning")
-            steps = (["place"] if getattr(rt, "is_sim", False) else []) + ["placed", "repeat", "more", "next", "train", "cancel"]
-            step = gui.add_button_group("Step", steps, hint="place: the sim puts the robot on the terrain; placed: it stands there, walk and record")
+            steps = (["place"] if getattr(rt, "is_sim", False) else []) + [
+                "placed",
+                "repeat",
+                "more",
+                "next",
+                "train",
+                "cancel",
+            ]
+            step = gui.add_button_group(
+                "Step",
+                steps,
+                hint="place: the sim puts the robot on the terrain; placed: it stands there, walk and record",
+            )
             self._learning_md = gui.add_markdown(learning_markdown(None))
 
         @b_learn.on_click
@@ -438,7 +550,11 @@ class Dashboard:
             self._mode.value = snap.mode
         if self._controller.value != snap.controller:
             self._controller.value = snap.controller
-        if snap.frame is not None and snap.frame.index != self._last_frame and now - self._last_image >= self._image_period:
+        if (
+            snap.frame is not None
+            and snap.frame.index != self._last_frame
+            and now - self._last_image >= self._image_period
+        ):
             img = draw_camera(snap)
             if img is not None:
                 self._image.image = img
@@ -477,7 +593,9 @@ class Dashboard:
             try:
                 with self._lock:
                     drive = self._drive
-                    resend = drive is not None and now - self._drive_sent >= min(0.1, self.rt.settings.service.deadman_s / 3)
+                    resend = drive is not None and now - self._drive_sent >= min(
+                        0.1, self.rt.settings.service.deadman_s / 3
+                    )
                     if resend:
                         self._drive_sent = now
                 if resend:

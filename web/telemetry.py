@@ -109,7 +109,7 @@ class Telemetry:
         import rerun as rr
 
         rec = rr.RecordingStream("hexroad", recording_id=self.recording_id)
-        sinks = []
+        sinks: list[rr.GrpcServerSink | rr.FileSink] = []
         if self.grpc_port is not None:
             grpc = rr.GrpcServerSink(bind_ip=self.host, port=self.grpc_port, server_memory_limit=self._memory_limit)
             sinks.append(grpc)
@@ -133,9 +133,12 @@ class Telemetry:
             log.warning("rerun CLI not found: no web viewer (the gRPC server still runs at %s)", self.grpc_uri)
             self.web_port = None
             return
+        assert self.grpc_uri is not None  # start() calls this only with a gRPC server
         cmd = [cli, "--serve-web", "--bind", self.host, "--web-viewer-port", str(self.web_port), self.grpc_uri]
         env = dict(os.environ)
-        self._viewer = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        self._viewer = subprocess.Popen(
+            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env
+        )
 
     def close(self) -> None:
         self._stop.set()
@@ -160,17 +163,41 @@ class Telemetry:
         import rerun as rr
 
         rec = self.rec
-        rec.log("/camera/mask", rr.AnnotationContext([(0, "background", (0, 0, 0, 0)), (1, "road", (40, 120, 255, 110))]), static=True)
-        rec.log("/series/terrain", rr.SeriesLines(names=["predicted", "true"], colors=[(255, 150, 0), (130, 130, 130)], widths=[2.5, 1.5]), static=True)
-        rec.log("/series/image_quality", rr.SeriesLines(names=["q"], colors=[(31, 119, 180)], widths=[2.0]), static=True)
         rec.log(
-            "/series/steering",
-            rr.SeriesLines(names=["commanded ω", "visual ω", "tactile θ̇"], colors=[(20, 20, 20), (31, 119, 180), (214, 39, 40)], widths=[2.0, 1.2, 1.2]),
+            "/camera/mask",
+            rr.AnnotationContext([(0, "background", (0, 0, 0, 0)), (1, "road", (40, 120, 255, 110))]),
             static=True,
         )
-        rec.log("/series/active_controller", rr.SeriesLines(names=["active (0 visual, 1 tactile)"], colors=[(214, 39, 40)], widths=[2.0]), static=True)
+        rec.log(
+            "/series/terrain",
+            rr.SeriesLines(names=["predicted", "true"], colors=[(255, 150, 0), (130, 130, 130)], widths=[2.5, 1.5]),
+            static=True,
+        )
+        rec.log(
+            "/series/image_quality", rr.SeriesLines(names=["q"], colors=[(31, 119, 180)], widths=[2.0]), static=True
+        )
+        rec.log(
+            "/series/steering",
+            rr.SeriesLines(
+                names=["commanded ω", "visual ω", "tactile θ̇"],
+                colors=[(20, 20, 20), (31, 119, 180), (214, 39, 40)],
+                widths=[2.0, 1.2, 1.2],
+            ),
+            static=True,
+        )
+        rec.log(
+            "/series/active_controller",
+            rr.SeriesLines(names=["active (0 visual, 1 tactile)"], colors=[(214, 39, 40)], widths=[2.0]),
+            static=True,
+        )
         world = getattr(self.rt, "world", None)
-        rec.log("/info", rr.TextDocument(f"hexroad: world {getattr(world, 'name', '–')}, backend {'sim' if self.rt.is_sim else 'serial'}"), static=True)
+        rec.log(
+            "/info",
+            rr.TextDocument(
+                f"hexroad: world {getattr(world, 'name', '–')}, backend {'sim' if self.rt.is_sim else 'serial'}"
+            ),
+            static=True,
+        )
 
     def _invariant(self, snap: Snapshot) -> np.ndarray | None:
         v = snap.vision
@@ -217,7 +244,10 @@ class Telemetry:
         true = TERRAIN_LEVEL.get(snap.true_terrain, math.nan) if snap.true_terrain else math.nan
         rec.log("/series/terrain", rr.Scalars(np.array([TERRAIN_LEVEL.get(snap.terrain, math.nan), true])))
         rec.log("/series/image_quality", rr.Scalars(float(snap.image_quality)))
-        rec.log("/series/steering", rr.Scalars(np.array([snap.steering[1], snap.visual_steering[1], snap.tactile_steering], dtype=float)))
+        rec.log(
+            "/series/steering",
+            rr.Scalars(np.array([snap.steering[1], snap.visual_steering[1], snap.tactile_steering], dtype=float)),
+        )
         rec.log("/series/active_controller", rr.Scalars(CONTROLLER_LEVEL.get(snap.active_controller, math.nan)))
         self.scalars_logged += 1
 
@@ -235,7 +265,11 @@ class Telemetry:
                 if snap.t - last_t >= self._scalar_period * 0.999:
                     self.log_scalars(snap)
                     last_t = snap.t
-                if snap.frame is not None and snap.frame.index != last_frame and now - last_image >= self._image_period * 0.999:
+                if (
+                    snap.frame is not None
+                    and snap.frame.index != last_frame
+                    and now - last_image >= self._image_period * 0.999
+                ):
                     self.log_images(snap)
                     last_frame = snap.frame.index
                     last_image = now
