@@ -19,7 +19,8 @@ import subprocess
 import sys
 import textwrap
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from server.config.settings import Settings
 
@@ -28,13 +29,19 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     p = sub.add_parser(
         "serve",
         help="run the service: the robot (default: simulated, park-curved), REST API, dashboard, rerun",
-        description="Run the supervisor with its REST API (/docs), viser dashboard, teleop page (/teleop) and rerun viewer.",
+        description=(
+            "Run the supervisor with its REST API (/docs), viser dashboard, teleop page (/teleop) and rerun viewer."
+        ),
     )
     _common(p)
     p.add_argument("--host", help="address every server binds to (default: service.host, 127.0.0.1)")
     p.add_argument("--port", type=int, help="REST port (default: service.port, 8000; 0 = any free)")
     p.add_argument("--dashboard-port", type=int, help="viser dashboard port (default: service.dashboard_port, 8080)")
-    p.add_argument("--rerun-port", type=int, help="rerun gRPC port; the web viewer is on the next one (default: service.rerun_port, 9876)")
+    p.add_argument(
+        "--rerun-port",
+        type=int,
+        help="rerun gRPC port; the web viewer is on the next one (default: service.rerun_port, 9876)",
+    )
     p.add_argument("--record", metavar="FILE.rrd", help="also write the rerun recording to this file")
     p.add_argument("--no-dashboard", action="store_true", help="no viser dashboard")
     p.add_argument("--no-rerun", action="store_true", help="no rerun gRPC server or web viewer (--record still writes)")
@@ -44,12 +51,22 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     b = bench.add_parser(
         "serve",
         help="gait tick lateness with dashboard clients connected and REST polling",
-        description="Run the live service, connect N websocket clients to the dashboard and poll GET /api/status, report the gait tick lateness.",
+        description=(
+            "Run the live service, connect N websocket clients to the dashboard and poll GET /api/status, "
+            "report the gait tick lateness."
+        ),
     )
     _common(b)
     b.add_argument("--seconds", type=float, default=30.0, help="measured time [s] (default 30)")
-    b.add_argument("--clients", type=int, default=3, help="dashboard (viser websocket) clients (default 3; 0 with --poll-hz 0 --no-rerun: the baseline)")
-    b.add_argument("--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20; 0 = none)")
+    b.add_argument(
+        "--clients",
+        type=int,
+        default=3,
+        help="dashboard (viser websocket) clients (default 3; 0 with --poll-hz 0 --no-rerun: the baseline)",
+    )
+    b.add_argument(
+        "--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20; 0 = none)"
+    )
     b.add_argument("--walk", action="store_true", default=True, help=argparse.SUPPRESS)
     b.add_argument("--no-rerun", action="store_true", help="without the rerun logger and its gRPC server")
     b.add_argument("--json", action="store_true", help="print JSON")
@@ -59,11 +76,19 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--world", help="shipped world name or a world TOML file (default: service.world, park-curved)")
     p.add_argument("--seed", type=int, help="simulator seed (default: sim.seed)")
-    p.add_argument("--serial", metavar="DEV", help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
-                   "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)")
-    p.add_argument("--camera", metavar="SRC", default="auto",
-                   help="with --serial: USB camera index or path, e.g. 0 or /dev/video0; 'none' = no camera, tactile steers "
-                   "(default: /dev/video0 when it exists, else none)")
+    p.add_argument(
+        "--serial",
+        metavar="DEV",
+        help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
+        "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="SRC",
+        default="auto",
+        help="with --serial: USB camera index or path, e.g. 0 or /dev/video0; 'none' = no camera, tactile steers "
+        "(default: /dev/video0 when it exists, else none)",
+    )
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -90,7 +115,7 @@ class _Server:
 
         class S(uvicorn.Server):
             @contextlib.contextmanager
-            def capture_signals(self):  # type: ignore[override]
+            def capture_signals(self):
                 yield
 
         return S(config)
@@ -231,7 +256,11 @@ def _camera_source(arg: str | None) -> str | None:
 
 
 def _print_ready(links: dict[str, str]) -> None:
-    lines = ["hexroad serve: ready (Ctrl-C to stop)", f"  REST       {links['rest']}  (OpenAPI: {links['docs']})", f"  teleop     {links['teleop']}"]
+    lines = [
+        "hexroad serve: ready (Ctrl-C to stop)",
+        f"  REST       {links['rest']}  (OpenAPI: {links['docs']})",
+        f"  teleop     {links['teleop']}",
+    ]
     if "dashboard" in links:
         lines.append(f"  dashboard  {links['dashboard']}")
     if "rerun" in links:
@@ -246,7 +275,18 @@ def run(args: argparse.Namespace) -> int:
     port = s.port if args.port is None else args.port
     dport = None if args.no_dashboard else (s.dashboard_port if args.dashboard_port is None else args.dashboard_port)
     rport = None if args.no_rerun else (s.rerun_port if args.rerun_port is None else args.rerun_port)
-    asyncio.run(serve(rt, host=host, port=port, dashboard_port=dport, rerun_port=rport, record=args.record, seconds=args.seconds, on_ready=_print_ready))
+    asyncio.run(
+        serve(
+            rt,
+            host=host,
+            port=port,
+            dashboard_port=dport,
+            rerun_port=rport,
+            record=args.record,
+            seconds=args.seconds,
+            on_ready=_print_ready,
+        )
+    )
     print("hexroad serve: stopped", flush=True)
     return 0
 
@@ -261,7 +301,8 @@ _CLIENTS = textwrap.dedent(
     dash, rest, n, hz, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 
     async def viewer(i, out):
-        async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=["viser-v" + sys.argv[6]] if sys.argv[6] else None) as ws:
+        protocols = ["viser-v" + sys.argv[6]] if sys.argv[6] else None
+        async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=protocols) as ws:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 try:
@@ -286,7 +327,9 @@ _CLIENTS = textwrap.dedent(
     async def main():
         out = [0] * n
         lat = []
-        await asyncio.gather(*(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)]))
+        await asyncio.gather(
+            *(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)])
+        )
         lat.sort()
         p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else None
         print(json.dumps({"bytes_per_client": out, "polls": len(lat), "rest_p50_ms": p(0.5), "rest_p99_ms": p(0.99)}))
@@ -320,8 +363,17 @@ def run_bench(args: argparse.Namespace) -> int:
             await asyncio.sleep(settings.gait.stand_s + 2.0)  # standing calibration, first cycles
             base = rt.snapshot().loops["gait"]
             proc = await asyncio.create_subprocess_exec(
-                sys.executable, "-c", _CLIENTS, links["dashboard"], links["rest"], str(args.clients), str(args.poll_hz), str(args.seconds), _viser_version(),
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                sys.executable,
+                "-c",
+                _CLIENTS,
+                links["dashboard"],
+                links["rest"],
+                str(args.clients),
+                str(args.poll_hz),
+                str(args.seconds),
+                _viser_version(),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
             )
             samples = []
             t_end = time.monotonic() + args.seconds + 1.0
@@ -329,7 +381,11 @@ def run_bench(args: argparse.Namespace) -> int:
                 await asyncio.sleep(1.0)
                 samples.append(rt.snapshot().loops["gait"])
             out, err = await proc.communicate()
-            client = json.loads(out.decode().strip().splitlines()[-1]) if proc.returncode == 0 and out.strip() else {"error": err.decode()[-500:]}
+            client: dict[str, Any] = (
+                json.loads(out.decode().strip().splitlines()[-1])
+                if proc.returncode == 0 and out.strip()
+                else {"error": err.decode()[-500:]}
+            )
             last = rt.snapshot().loops["gait"]
             n = last.ticks - base.ticks
             meter = getattr(rt, "_meters", {}).get("gait")  # per-tick lateness of exactly the measured ticks
@@ -362,14 +418,22 @@ def run_bench(args: argparse.Namespace) -> int:
                     "running": rt.snapshot().running,
                     "gait_cycles": rt.snapshot().gait_cycle,
                     "clients_error": client.get("error"),
-                    "note": "lateness of each gait tick's start against its deadline (live clock), over the ticks while the clients ran",
+                    "note": (
+                        "lateness of each gait tick's start against its deadline (live clock), "
+                        "over the ticks while the clients ran"
+                    ),
                 }
             )
 
         d = asyncio.create_task(drive())
         await serve(
-            rt, host=host, port=0, dashboard_port=0, rerun_port=None if args.no_rerun else 0,
-            seconds=args.seconds + settings.gait.stand_s + 6.0, on_ready=lambda links: ready.set_result(links),
+            rt,
+            host=host,
+            port=0,
+            dashboard_port=0,
+            rerun_port=None if args.no_rerun else 0,
+            seconds=args.seconds + settings.gait.stand_s + 6.0,
+            on_ready=lambda links: ready.set_result(links),
         )
         if not d.done():
             d.cancel()

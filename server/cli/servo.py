@@ -1,12 +1,12 @@
 """`hexroad servo ...` and `hexroad bench bus`: tools for the AX-12A bus of the real robot.
 
-  hexroad servo scan --port DEV [--baud B|all] [--json]   which IDs answer ({"ids": [...], ...})
-  hexroad servo read ID [--port DEV] [--json]             one servo's whole control table, decoded
-  hexroad servo set-id OLD NEW [--port DEV]               give a servo a new ID
-  hexroad servo calibrate [--port DEV] [--out FILE]       neutral tick and direction of the 18 joints
-  hexroad servo emulate [--baud B]                        an emulated bus on a pty; prints /dev/pts/N
-  hexroad bench bus [--port DEV] --json                   reads_per_s, front_leg_hz, ... (emulator if no port)
-  hexroad sim bus [--world NAME] [--baud B]               the simulated robot's servos on a pty (server/cli/sim_bus.py)
+hexroad servo scan --port DEV [--baud B|all] [--json]   which IDs answer ({"ids": [...], ...})
+hexroad servo read ID [--port DEV] [--json]             one servo's whole control table, decoded
+hexroad servo set-id OLD NEW [--port DEV]               give a servo a new ID
+hexroad servo calibrate [--port DEV] [--out FILE]       neutral tick and direction of the 18 joints
+hexroad servo emulate [--baud B]                        an emulated bus on a pty; prints /dev/pts/N
+hexroad bench bus [--port DEV] --json                   reads_per_s, front_leg_hz, ... (emulator if no port)
+hexroad sim bus [--world NAME] [--baud B]               the simulated robot's servos on a pty (server/cli/sim_bus.py)
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ import sys
 import threading
 import time
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from server.config.settings import BusSettings, Settings
 from server.robot.ax12 import protocol as ax
@@ -30,7 +31,9 @@ from server.robot.interfaces import ServoBusError
 
 #: Front legs, LF then RF, coxa/femur/tibia: the servos of the terrain features.
 FRONT_LEG_IDS = (1, 3, 5, 2, 4, 6)
-JOINT_NAMES = tuple(f"{leg}_{part}" for leg in ("LF", "LM", "LR", "RF", "RM", "RR") for part in ("coxa", "femur", "tibia"))
+JOINT_NAMES = tuple(
+    f"{leg}_{part}" for leg in ("LF", "LM", "LR", "RF", "RM", "RR") for part in ("coxa", "femur", "tibia")
+)
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -125,8 +128,9 @@ def _open_port(settings: BusSettings, port: str, baud: int | None = None):
     if not lat.ok:
         print(f"warning: {lat.message}", file=sys.stderr)
     extra = 0.0 if lat.ok else 2e-3 * (lat.value_ms or 0)
-    return AX12Port(port, baud or settings.baud, timeout_s=settings.timeout_s, retries=settings.retries,
-                    extra_timeout_s=extra), lat
+    return AX12Port(
+        port, baud or settings.baud, timeout_s=settings.timeout_s, retries=settings.retries, extra_timeout_s=extra
+    ), lat
 
 
 # -- scan -----------------------------------------------------------------------------------------
@@ -275,10 +279,11 @@ POSITIVE_POSE = (
 )
 
 
-def calibrate(port, servo_ids: tuple[int, ...], ask: Callable[[str], Any] = input,
-              min_move_ticks: int = 20) -> tuple[tuple[int, ...], tuple[int, ...]]:
+def calibrate(
+    port, servo_ids: tuple[int, ...], ask: Callable[[str], Any] = input, min_move_ticks: int = 20
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
     """Neutral tick and direction sign of each joint (gait order), from two poses set by hand."""
-    port.sync_write(ax.TORQUE_ENABLE, 1, {sid: b"\x00" for sid in servo_ids})
+    port.sync_write(ax.TORQUE_ENABLE, 1, dict.fromkeys(servo_ids, b"\x00"))
 
     def read_all() -> list[int]:
         out = []
@@ -330,8 +335,11 @@ def dump_toml(data: dict[str, Any]) -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def save_calibration(path: str | Path, neutral: tuple[int, ...], direction: tuple[int, ...], port: str | None = None) -> None:
-    """Write ``bus.neutral_ticks`` / ``bus.direction`` (and ``bus.port``) into a settings TOML, keeping its other keys."""
+def save_calibration(
+    path: str | Path, neutral: tuple[int, ...], direction: tuple[int, ...], port: str | None = None
+) -> None:
+    """Write ``bus.neutral_ticks`` / ``bus.direction`` (and ``bus.port``) into a settings TOML, keeping its
+    other keys."""
     path = Path(path)
     data = tomllib.loads(path.read_text()) if path.exists() else {}
     bus = data.setdefault("bus", {})
@@ -339,7 +347,7 @@ def save_calibration(path: str | Path, neutral: tuple[int, ...], direction: tupl
     bus["direction"] = list(direction)
     if port:
         bus["port"] = port
-    Settings.load(None, **{"bus": bus})  # refuse to write values the settings would not accept
+    Settings.load(None, bus=bus)  # refuse to write values the settings would not accept
     path.write_text("# hexroad settings (bus calibration written by `hexroad servo calibrate`)\n" + dump_toml(data))
 
 
@@ -405,7 +413,7 @@ def bench(port: str, settings: BusSettings, seconds: float = 2.0) -> dict[str, A
         reads_per_s = _rate(lambda: bus.port.read(one, ax.PRESENT_POSITION, 6), seconds)
         front_leg_hz = _rate(lambda: bus.read_present(front), seconds)
         full_hz = _rate(lambda: bus.read_present(present), seconds)
-        goals = {sid: 512 for sid in settings.servo_ids}
+        goals = dict.fromkeys(settings.servo_ids, 512)
         bus.set_torque(True)
         sync_write_per_s = _rate(lambda: bus.sync_write_goals(goals), min(seconds, 0.5))
         k = [0]

@@ -27,7 +27,9 @@ def _sim_verbs(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """The sub-commands of `hexroad sim` (registered by sim_cmd), created if absent."""
     sim = sub.choices.get("sim")
     if sim is None:
-        return sub.add_parser("sim", help="the simulated robot").add_subparsers(dest="sim", required=True, metavar="WHAT")
+        return sub.add_parser("sim", help="the simulated robot").add_subparsers(
+            dest="sim", required=True, metavar="WHAT"
+        )
     for action in sim._actions:  # argparse keeps the sub-parsers action only here
         if isinstance(action, argparse._SubParsersAction):
             return action
@@ -43,7 +45,9 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     q.add_argument("--rate", type=float, default=1.0, help="simulated seconds per wall second (default 1: real time)")
     q.add_argument("--seed", type=int, default=None, help="simulator seed (default: sim.seed)")
     q.add_argument("--start", default=None, help="X,Y,HEADING_DEG start pose (default: the world's)")
-    q.add_argument("--seconds", type=float, default=None, help="stop after this many wall seconds (default: until stopped)")
+    q.add_argument(
+        "--seconds", type=float, default=None, help="stop after this many wall seconds (default: until stopped)"
+    )
     q.set_defaults(func=run_sim_bus)
 
 
@@ -79,8 +83,12 @@ def run_sim_bus(args: argparse.Namespace) -> int:
         rt.start()
         emu.start()
         print(emu.device, flush=True)
-        print(f"simulated PhantomX in {world.name}: 18 AX-12A (ids {list(settings.bus.servo_ids)}) on {emu.device} at "
-              f"{baud} bit/s, {args.rate:g}x real time; Ctrl-C stops", file=sys.stderr, flush=True)
+        print(
+            f"simulated PhantomX in {world.name}: 18 AX-12A (ids {list(settings.bus.servo_ids)}) on {emu.device} at "
+            f"{baud} bit/s, {args.rate:g}x real time; Ctrl-C stops",
+            file=sys.stderr,
+            flush=True,
+        )
         while not stop.wait(0.2):
             if args.seconds is not None and rt.stats().wall_s >= args.seconds:
                 break
@@ -93,15 +101,20 @@ def run_sim_bus(args: argparse.Namespace) -> int:
             signal.signal(sig, handler)
     x1, y1, h1 = robot.pose()
     st = rt.stats()
-    print(json.dumps({
-        "device": emu.device,
-        "world": world.name,
-        "start": [round(x0, 4), round(y0, 4), round(float(np.rad2deg(h0)), 2)],
-        "end": [round(x1, 4), round(y1, 4), round(float(np.rad2deg(h1)), 2)],
-        "distance_m": round(float(np.hypot(x1 - x0, y1 - y0)), 4),
-        "goal_writes": emu.backend.goals,
-        "packets": emu.packets,
-        "bad_packets": emu.bad_packets,
-        "realtime": st.as_dict(),
-    }), flush=True)
+    print(
+        json.dumps(
+            {
+                "device": emu.device,
+                "world": world.name,
+                "start": [round(x0, 4), round(y0, 4), round(float(np.rad2deg(h0)), 2)],
+                "end": [round(x1, 4), round(y1, 4), round(float(np.rad2deg(h1)), 2)],
+                "distance_m": round(float(np.hypot(x1 - x0, y1 - y0)), 4),
+                "goal_writes": emu.backend.goals,
+                "packets": emu.packets,
+                "bad_packets": emu.bad_packets,
+                "realtime": st.as_dict(),
+            }
+        ),
+        flush=True,
+    )
     return 0

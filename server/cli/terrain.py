@@ -41,12 +41,22 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     tr.add_argument("--road", help="comma-separated road terrains (default: asphalt,wood)")
     tr.add_argument("--png", help="confusion-matrix picture (default: MODEL.cv.png)")
     tr.add_argument("--seed", type=int, default=0, help="shuffling of the CV folds")
-    tr.add_argument("--quantize-bits", type=int, default=None, help="round the saved model's support vectors to 2**-N (smaller file; see quantize_support_vectors)")
+    tr.add_argument(
+        "--quantize-bits",
+        type=int,
+        default=None,
+        help="round the saved model's support vectors to 2**-N (smaller file; see quantize_support_vectors)",
+    )
     tr.add_argument("--json", action="store_true", help="print the report as JSON")
     tr.set_defaults(func=run_train)
 
     ev = tsub.add_parser("eval", help="report of a model on a gait-cycle dataset")
-    ev.add_argument("model", nargs="?", default=None, help="model file (.skops; default: the shipped server/models/terrain_default.skops)")
+    ev.add_argument(
+        "model",
+        nargs="?",
+        default=None,
+        help="model file (.skops; default: the shipped server/models/terrain_default.skops)",
+    )
     ev.add_argument("dataset", help="dataset directory (*.jsonl) or file")
     ev.add_argument("--png", help="write the confusion matrices as a PNG picture")
     ev.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -77,7 +87,11 @@ def run_train(args: argparse.Namespace) -> int:
     if args.cv and args.cv < 2:
         raise ValueError("--cv must be 0 (none) or >= 2 folds")
     res = train_dataset(
-        args.dataset, settings, class_map=class_map, cv=args.cv, seed=args.seed,
+        args.dataset,
+        settings,
+        class_map=class_map,
+        cv=args.cv,
+        seed=args.seed,
         on_skipped=lambda s: print(f"hexroad: warning: {s}", file=sys.stderr),
     )
     model, report = res.model, res.report
@@ -87,7 +101,12 @@ def run_train(args: argparse.Namespace) -> int:
         quantize_support_vectors(model, args.quantize_bits)
         model.metadata["quantized_training_agreement"] = float(np.mean(model.predict_sub(x) == before))
     save_result(res, args.out, args.png)
-    result: dict = {"model": str(args.out), "feature_version": FEATURE_VERSION, "n_cycles": res.n_cycles, "skipped": res.skipped}
+    result: dict = {
+        "model": str(args.out),
+        "feature_version": FEATURE_VERSION,
+        "n_cycles": res.n_cycles,
+        "skipped": res.skipped,
+    }
     if report:
         result.update(report.to_dict())
         result.update({"report_text": res.files["report_text"], "png": res.files["png"]})
@@ -158,7 +177,11 @@ def run_bench(args: argparse.Namespace) -> int:
 
     def ms(v: list[float]) -> dict:
         a = np.asarray(v) * 1e3
-        return {"median": round(float(np.median(a)), 4), "p95": round(float(np.percentile(a, 95)), 4), "max": round(float(a.max()), 4)}
+        return {
+            "median": round(float(np.median(a)), 4),
+            "p95": round(float(np.percentile(a, 95)), 4),
+            "max": round(float(a.max()), 4),
+        }
 
     samples = float(np.mean([len(c.samples) for c in cycles]))
     out = {

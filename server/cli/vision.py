@@ -57,7 +57,12 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     p = sub.add_parser("detect", help="road masks, path and steering of images (JSON lines)")
     p.add_argument("images", nargs="+", metavar="IMAGE")
     p.add_argument("--method", choices=["colour", "intrinsic"], default=None, help="default: vision.method")
-    p.add_argument("--theta", type=_theta_arg, default=None, help="θ [deg] or 'auto' (one θ over all images); default vision.theta_deg, else auto")
+    p.add_argument(
+        "--theta",
+        type=_theta_arg,
+        default=None,
+        help="θ [deg] or 'auto' (one θ over all images); default vision.theta_deg, else auto",
+    )
     p.add_argument("--tau", type=float, default=None, help="fixed threshold τ [0..255] instead of the adaptive one")
     p.add_argument("--out", required=True, help="directory for <stem>.png masks (255 road, 0 not)")
     p.set_defaults(func=run_detect)
@@ -100,7 +105,9 @@ def run_detect(args: argparse.Namespace) -> int:
     inputs = {p.resolve() for p, _ in images}
     for p, _ in images:
         if (out / f"{p.stem}.png").resolve() in inputs:
-            raise ValueError(f"{out / (p.stem + '.png')}: the mask would overwrite an input image; choose another --out")
+            raise ValueError(
+                f"{out / (p.stem + '.png')}: the mask would overwrite an input image; choose another --out"
+            )
     out.mkdir(parents=True, exist_ok=True)
     if method == "intrinsic":
         theta = args.theta if args.theta is not None else s.vision.theta_deg
@@ -111,18 +118,22 @@ def run_detect(args: argparse.Namespace) -> int:
     for p, rgb in images:
         r = vis.process(rgb, method)
         cv2.imwrite(str(out / f"{p.stem}.png"), r.mask * 255)
-        print(json.dumps({
-            "image": str(p),
-            "method": method,
-            "theta_deg": r.theta_deg,
-            "path_center_px": r.path.center_px,
-            "path_length_rows": r.path.length_rows,
-            "path_width_px": int(r.path.widths[-1]) if r.path.found else 0,
-            "omega": r.omega,
-            "v": r.v,
-            "quality": r.quality,
-            "mask": str(out / f"{p.stem}.png"),
-        }))
+        print(
+            json.dumps(
+                {
+                    "image": str(p),
+                    "method": method,
+                    "theta_deg": r.theta_deg,
+                    "path_center_px": r.path.center_px,
+                    "path_length_rows": r.path.length_rows,
+                    "path_width_px": int(r.path.widths[-1]) if r.path.found else 0,
+                    "omega": r.omega,
+                    "v": r.v,
+                    "quality": r.quality,
+                    "mask": str(out / f"{p.stem}.png"),
+                }
+            )
+        )
     return 0
 
 
@@ -152,10 +163,10 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     """Timings of both pipelines on the synthetic two-illuminant scene, cv2 single-threaded."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
+    from perception.vision.image import bottom_centre
     from perception.vision.intrinsic import calibrate_theta, invariant_fast
     from perception.vision.path import find_path
-    from perception.vision.image import bottom_centre
-    from perception.vision.pipeline import IntrinsicDetector, clean, equalise, threshold_roi, threshold_fixed
+    from perception.vision.pipeline import IntrinsicDetector, clean, equalise, threshold_fixed, threshold_roi
     from perception.vision.synthetic import render
     from server.vision.facade import Vision
 
@@ -193,7 +204,9 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     # stages of the intrinsic pipeline (Alg. 4.3) and of the path/steering, each timed alone
     stages: dict[str, float] = {}
 
-    def stage(name, f, n=max(20, frames // 3)):
+    repeats = max(20, frames // 3)
+
+    def stage(name, f, n=repeats):
         out = f()
         t = time.perf_counter()
         for _ in range(n):
@@ -232,6 +245,8 @@ def run_bench(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(r))
     else:
-        print(f"colour {r['fps']['colour']:.0f} fps, intrinsic {r['fps']['intrinsic']:.0f} fps, "
-              f"calibrate θ {r['calibrate_ms']:.0f} ms ({args.width}x{args.height}, 1 thread)")
+        print(
+            f"colour {r['fps']['colour']:.0f} fps, intrinsic {r['fps']['intrinsic']:.0f} fps, "
+            f"calibrate θ {r['calibrate_ms']:.0f} ms ({args.width}x{args.height}, 1 thread)"
+        )
     return 0

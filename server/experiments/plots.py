@@ -5,8 +5,12 @@ active controller."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from server.robot.sim.world import World
 
 #: Fig. 5.12a colours: On blue, Off red, Off_left orange, Off_right green.
 TERRAIN_COLOURS = {"On": "#1f5fd6", "Off": "#d62728", "Off_left": "#ff8c1a", "Off_right": "#2ca02c"}
@@ -14,7 +18,7 @@ CONTROLLER_COLOURS = {"visual": "#dfe9f7", "tactile": "#f7e3d9"}
 TERRAIN_LEVELS = ["Off_right", "On", "Off_left", "Off"]
 
 
-def plot_run(result: dict, world, path: str | Path, title: str | None = None) -> Path:  # noqa: ANN001 - World
+def plot_run(result: dict, world: World, path: str | Path, title: str | None = None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,7 +62,9 @@ def plot_run(result: dict, world, path: str | Path, title: str | None = None) ->
             a.axvspan(t0, t[k], color=CONTROLLER_COLOURS.get(cycles[k]["active_controller"], "white"), lw=0)
     level = {name: i for i, name in enumerate(TERRAIN_LEVELS)}
     axes[0].step(t, [level.get(c["predicted"], np.nan) for c in cycles], where="post", color="k", label="predicted")
-    axes[0].step(t, [level.get(c["true_class"], np.nan) for c in cycles], where="post", color="0.6", ls=":", label="true")
+    axes[0].step(
+        t, [level.get(c["true_class"], np.nan) for c in cycles], where="post", color="0.6", ls=":", label="true"
+    )
     axes[0].set_yticks(range(len(TERRAIN_LEVELS)), TERRAIN_LEVELS)
     axes[0].legend(loc="upper right", fontsize=7)
     axes[0].set_title(title or "(b) decision diagram (background: visual blue, tactile orange)")

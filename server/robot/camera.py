@@ -19,8 +19,8 @@ import os
 import stat
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -51,9 +51,18 @@ def parse_source(source: int | str) -> int | str:
 class OpenCVCamera(Camera):
     """A USB camera (or video file) read by a grabber thread; ``latest()`` is the newest frame."""
 
-    def __init__(self, source: int | str = 0, *, width: int = 320, height: int = 240, fps: float = 10.0,
-                 timeout_s: float = 0.5, reconnect_s: float = 0.5, clock: Callable[[], float] = time.monotonic,
-                 start: bool = True):
+    def __init__(
+        self,
+        source: int | str = 0,
+        *,
+        width: int = 320,
+        height: int = 240,
+        fps: float = 10.0,
+        timeout_s: float = 0.5,
+        reconnect_s: float = 0.5,
+        clock: Callable[[], float] = time.monotonic,
+        start: bool = True,
+    ):
         self.source = parse_source(source)
         self.width, self.height, self.fps = width, height, fps
         self.timeout_s = timeout_s
@@ -72,7 +81,7 @@ class OpenCVCamera(Camera):
             self._thread.start()
 
     @classmethod
-    def from_settings(cls, source: int | str, camera_settings, **kw) -> "OpenCVCamera":
+    def from_settings(cls, source: int | str, camera_settings, **kw) -> OpenCVCamera:
         c = camera_settings
         return cls(source, width=c.width, height=c.height, fps=c.fps, timeout_s=c.timeout_s, **kw)
 
@@ -96,8 +105,15 @@ class OpenCVCamera(Camera):
             f = self._frame
             recent = [t for t in self._stamps if now - t <= 1.0]
             fps = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 and recent[-1] > recent[0] else 0.0
-            return CameraStatus(str(self.source), self._connected, self._index, self._reconnects,
-                                None if f is None else now - f.t, fps, self._error)
+            return CameraStatus(
+                str(self.source),
+                self._connected,
+                self._index,
+                self._reconnects,
+                None if f is None else now - f.t,
+                fps,
+                self._error,
+            )
 
     def close(self) -> None:
         self._stop.set()
@@ -114,7 +130,11 @@ class OpenCVCamera(Camera):
             return False
 
     def _open(self) -> cv2.VideoCapture | None:
-        if isinstance(self.source, str) and not self.source.startswith(("rtsp:", "http:", "https:")) and not os.path.exists(self.source):
+        if (
+            isinstance(self.source, str)
+            and not self.source.startswith(("rtsp:", "http:", "https:"))
+            and not os.path.exists(self.source)
+        ):
             self._error = f"{self.source}: no such device or file"
             return None
         cap = cv2.VideoCapture(self.source)

@@ -8,8 +8,8 @@ they drive. Everything on the bus is in servo ticks (AX-12A: 0..1023 over 300 de
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 

@@ -17,9 +17,9 @@ from __future__ import annotations
 import os
 import re
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -73,9 +73,7 @@ class DatasetWriter:
         _fsync_dir(self.directory)
         self.count = 0
 
-    def write(
-        self, cycle: GaitCycle, label: str, *, world: str | None = None, meta: dict | None = None
-    ) -> None:
+    def write(self, cycle: GaitCycle, label: str, *, world: str | None = None, meta: dict | None = None) -> None:
         """Append one gait cycle with its sub-terrain label; durable when this returns."""
         if self._fd is None:
             raise ValueError(f"{self.path}: writer is closed")
@@ -96,7 +94,7 @@ class DatasetWriter:
             os.close(self._fd)
             self._fd = None
 
-    def __enter__(self) -> "DatasetWriter":
+    def __enter__(self) -> DatasetWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -8,9 +8,10 @@ saved with skops and the report beside it (``MODEL.cv.txt``, ``MODEL.cv.png``).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import TerrainModel, TrainingError, cross_validate, train

@@ -9,17 +9,18 @@ how they were fitted); ``QualitySettings.model_file`` points elsewhere.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from control.visual import steering
-from perception.vision.colour import learn_bottom_centre, colour_mask
+from perception.vision.colour import colour_mask, learn_bottom_centre
 from perception.vision.image import ImageError, check_rgb
 from perception.vision.intrinsic import calibrate_theta
-from perception.vision.path import Path as RoadPath, find_path
+from perception.vision.path import Path as RoadPath
+from perception.vision.path import find_path
 from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
 from perception.vision.quality import QualityModel
 from server.resources import MODELS_DIR
@@ -52,7 +53,12 @@ def load_quality_model(path: str | Path | None = None) -> QualityModel:
 
 
 def save_quality_model(model: QualityModel, path: str | Path, **provenance: object) -> None:
-    data = {"mu_b": model.mu_b, "sigma_b": model.sigma_b, "mu_c": model.mu_c, "sigma_c": model.sigma_c}
+    data: dict[str, object] = {
+        "mu_b": model.mu_b,
+        "sigma_b": model.sigma_b,
+        "mu_c": model.mu_c,
+        "sigma_c": model.sigma_c,
+    }
     data.update(provenance)
     Path(path).write_text(json.dumps(data, indent=2) + "\n")
 
@@ -91,11 +97,19 @@ class Vision:
 
     def intrinsic_params(self, **over) -> IntrinsicParams:
         s = self.s
-        kw = dict(
-            theta_deg=self.theta_deg, blur_sigma=s.blur_sigma_px, blur_ksize=s.blur_ksize_px, threshold=s.threshold,
-            tau=s.tau, invert=s.tau_invert, roi_width=s.roi_width_frac, roi_height=s.roi_height_frac,
-            roi_outside=s.roi_outside, open_px=s.open_px, connected_to_roi=s.connected_to_roi,
-        )
+        kw = {
+            "theta_deg": self.theta_deg,
+            "blur_sigma": s.blur_sigma_px,
+            "blur_ksize": s.blur_ksize_px,
+            "threshold": s.threshold,
+            "tau": s.tau,
+            "invert": s.tau_invert,
+            "roi_width": s.roi_width_frac,
+            "roi_height": s.roi_height_frac,
+            "roi_outside": s.roi_outside,
+            "open_px": s.open_px,
+            "connected_to_roi": s.connected_to_roi,
+        }
         kw.update(over)
         return IntrinsicParams(**kw)
 
@@ -126,7 +140,11 @@ class Vision:
         centre = self.roi_centre  # set by walk_on from the gait loop, read here in the vision thread
         det = self._detector
         if det is None or det.params.roi_centre != centre:
-            over = {} if centre == 0.5 else {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+            over = (
+                {}
+                if centre == 0.5
+                else {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+            )
             det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
         return det
 

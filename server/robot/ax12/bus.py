@@ -51,9 +51,9 @@ import select
 import termios
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
 
 import serial
 
@@ -68,7 +68,11 @@ _BITS_PER_BYTE = 10
 #: Error bits that are a servo's state (it is unwell), not a complaint about one instruction.
 FAULT_BITS = ax.ERR_VOLTAGE | ax.ERR_OVERHEATING | ax.ERR_OVERLOAD
 #: The leg (gait order LF, LM, LR, RF, RM, RR) of each standard PhantomX servo ID.
-_LEG_OF_ID = {i: leg for leg, ids in enumerate(((1, 3, 5), (13, 15, 17), (7, 9, 11), (2, 4, 6), (14, 16, 18), (8, 10, 12))) for i in ids}
+_LEG_OF_ID = {
+    i: leg
+    for leg, ids in enumerate(((1, 3, 5), (13, 15, 17), (7, 9, 11), (2, 4, 6), (14, 16, 18), (8, 10, 12)))
+    for i in ids
+}
 
 
 class NoAnswer(ServoBusError):
@@ -120,7 +124,9 @@ class LatencyCheck:
         )
 
 
-def check_latency_timer(device: str, expected_ms: int = 1, sysfs: str | Path = "/sys/bus/usb-serial/devices") -> LatencyCheck:
+def check_latency_timer(
+    device: str, expected_ms: int = 1, sysfs: str | Path = "/sys/bus/usb-serial/devices"
+) -> LatencyCheck:
     """Read /sys/bus/usb-serial/devices/<tty>/latency_timer of ``device`` (symlinks resolved)."""
     tty = os.path.basename(os.path.realpath(device))
     path = Path(sysfs) / tty / "latency_timer"
@@ -138,8 +144,15 @@ class AX12Port:
     (the driver adds the latency timer when it is larger than expected).
     """
 
-    def __init__(self, device: str, baud: int = 1_000_000, *, timeout_s: float = 0.006, retries: int = 2,
-                 extra_timeout_s: float = 0.0):
+    def __init__(
+        self,
+        device: str,
+        baud: int = 1_000_000,
+        *,
+        timeout_s: float = 0.006,
+        retries: int = 2,
+        extra_timeout_s: float = 0.0,
+    ):
         self.device = device
         self.baud = baud
         self.timeout_s = timeout_s
@@ -178,9 +191,11 @@ class AX12Port:
         while True:
             try:
                 pkt, consumed = ax.parse(buf)
-            except ax.PacketError as e:
+            except ax.PacketError:
                 self.corrupt += 1
-                raise BadPacket(f"servo {servo_id}: status packet with a wrong checksum", servo_id, "bad_packet") from None
+                raise BadPacket(
+                    f"servo {servo_id}: status packet with a wrong checksum", servo_id, "bad_packet"
+                ) from None
             if pkt is not None:
                 raw = bytes(buf[:consumed])
                 del buf[:consumed]
@@ -204,8 +219,9 @@ class AX12Port:
             except OSError as e:
                 raise ServoBusError(f"{self.device}: servo bus read failed: {e}", error="port") from None
 
-    def transact(self, servo_id: int, packet: bytes, n_data: int, *, retries: int | None = None,
-                 timeout_s: float | None = None) -> Status:
+    def transact(
+        self, servo_id: int, packet: bytes, n_data: int, *, retries: int | None = None, timeout_s: float | None = None
+    ) -> Status:
         """Send ``packet`` and return the servo's status (``n_data`` parameter bytes expected).
 
         Repeats after no answer, a corrupt status or a status with the checksum bit (the servo got
@@ -227,7 +243,9 @@ class AX12Port:
                     last = BadPacket(f"servo {servo_id}: it received a corrupt instruction", servo_id, "checksum")
                     continue
                 if len(st.data) != n_data and not st.error:
-                    last = BadPacket(f"servo {servo_id}: {len(st.data)} data bytes, expected {n_data}", servo_id, "bad_packet")
+                    last = BadPacket(
+                        f"servo {servo_id}: {len(st.data)} data bytes, expected {n_data}", servo_id, "bad_packet"
+                    )
                     continue
                 return st
         assert last is not None
@@ -252,13 +270,21 @@ class AX12Port:
     def read_byte(self, servo_id: int, address: int) -> int:
         st = self.read(servo_id, address, 1)
         if not st.data:
-            raise ServoBusError(f"servo {servo_id}: read of addr {address} refused: {', '.join(st.errors)}", servo_id, ",".join(st.errors))
+            raise ServoBusError(
+                f"servo {servo_id}: read of addr {address} refused: {', '.join(st.errors)}",
+                servo_id,
+                ",".join(st.errors),
+            )
         return st.data[0]
 
     def read_word(self, servo_id: int, address: int) -> int:
         st = self.read(servo_id, address, 2)
         if len(st.data) != 2:
-            raise ServoBusError(f"servo {servo_id}: read of addr {address} refused: {', '.join(st.errors)}", servo_id, ",".join(st.errors))
+            raise ServoBusError(
+                f"servo {servo_id}: read of addr {address} refused: {', '.join(st.errors)}",
+                servo_id,
+                ",".join(st.errors),
+            )
         return ax.word(st.data)
 
     def status_return_level(self, servo_id: int) -> int:
@@ -290,7 +316,9 @@ class AX12Port:
         bad = st.error & ~FAULT_BITS
         if bad:
             raise ServoBusError(
-                f"servo {servo_id}: write of addr {address} refused: {', '.join(ax.decode_errors(bad))}", servo_id, ",".join(ax.decode_errors(bad))
+                f"servo {servo_id}: write of addr {address} refused: {', '.join(ax.decode_errors(bad))}",
+                servo_id,
+                ",".join(ax.decode_errors(bad)),
             )
         return st
 
@@ -354,8 +382,15 @@ class BusHealth:
             "action": self.action,
             "since": self.since,
             "faults": [
-                {"servo_id": f.servo_id, "error": f.error, "since": f.since, "last": f.last, "count": f.count,
-                 "active": f.active, "message": f.message}
+                {
+                    "servo_id": f.servo_id,
+                    "error": f.error,
+                    "since": f.since,
+                    "last": f.last,
+                    "count": f.count,
+                    "active": f.active,
+                    "message": f.message,
+                }
                 for f in self.faults
             ],
             "warnings": list(self.warnings),
@@ -368,9 +403,16 @@ _SEVERITY = {"ok": 0, "stand": 1, "torque_off": 2}
 class AX12Bus(ServoBus):
     """The ServoBus of the real PhantomX: AX-12A servos on one serial port."""
 
-    def __init__(self, device: str, settings: BusSettings | None = None, *, center_tick: int = CENTER_TICK,
-                 clock: Callable[[], float] = time.monotonic, on_fault: Callable[[BusHealth], None] | None = None,
-                 configure: bool | None = None):
+    def __init__(
+        self,
+        device: str,
+        settings: BusSettings | None = None,
+        *,
+        center_tick: int = CENTER_TICK,
+        clock: Callable[[], float] = time.monotonic,
+        on_fault: Callable[[BusHealth], None] | None = None,
+        configure: bool | None = None,
+    ):
         self.settings = s = settings or BusSettings()
         if any(d not in (-1, 1) for d in s.direction):
             raise ValueError(f"bus.direction: each entry must be +1 or -1, got {list(s.direction)}")
@@ -391,7 +433,7 @@ class AX12Bus(ServoBus):
             extra = 2e-3 * (self.latency.value_ms or 0)  # answers wait in the adapter: do not call them lost
         self.port = AX12Port(device, s.baud, timeout_s=s.timeout_s, retries=s.retries, extra_timeout_s=extra)
         self._faults: dict[tuple[int | None, str], ServoFault] = {}
-        self._misses: dict[int, int] = {sid: 0 for sid in self._ids}
+        self._misses: dict[int, int] = dict.fromkeys(self._ids, 0)
         self._last_probe: dict[int, float] = {}
         self._status: dict[int, ServoStatus] = {}
         self._rr = 0
@@ -405,7 +447,7 @@ class AX12Bus(ServoBus):
             self.configure()
 
     @classmethod
-    def from_settings(cls, settings, device: str | None = None, **kw) -> "AX12Bus":
+    def from_settings(cls, settings, device: str | None = None, **kw) -> AX12Bus:
         """From the whole ``Settings`` (bus section + the servo centre tick)."""
         dev = device or settings.bus.port
         if not dev:
@@ -544,8 +586,9 @@ class AX12Bus(ServoBus):
             names = ", ".join(ax.decode_errors(st.error & ~FAULT_BITS))
             log.debug("servo %d: error byte %s", sid, names)
         prev = self._status.get(sid)
-        self._status[sid] = ServoStatus(sid, prev.voltage_v if prev else None, prev.temperature_c if prev else None,
-                                        st.errors, now)
+        self._status[sid] = ServoStatus(
+            sid, prev.voltage_v if prev else None, prev.temperature_c if prev else None, st.errors, now
+        )
 
     def _fault(self, sid: int | None, error: str, message: str) -> None:
         now = self.clock()
@@ -564,7 +607,8 @@ class AX12Bus(ServoBus):
             return "ok"
         if any(f.servo_id is None or f.error == "input_voltage" for f in faults):
             return "torque_off"
-        legs = {self._leg.get(f.servo_id, _LEG_OF_ID.get(f.servo_id, -1)) for f in faults}
+        # (every servo_id is set here: a fault without one returned above)
+        legs = {self._leg.get(i, _LEG_OF_ID.get(i, -1)) for f in faults if (i := f.servo_id) is not None}
         silent = {f.servo_id for f in faults if f.error == "no_answer" and f.active}
         if len(legs) >= self.settings.torque_off_legs or silent >= set(self._ids):
             return "torque_off"
@@ -595,7 +639,7 @@ class AX12Bus(ServoBus):
             self._faults.clear()
             self._action, self._action_since = "ok", None
             self._notified = frozenset()
-        self._misses = {sid: 0 for sid in self._ids}
+        self._misses = dict.fromkeys(self._ids, 0)
         self._last_probe.clear()
 
     def servo_status(self) -> dict[int, ServoStatus]:

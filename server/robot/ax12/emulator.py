@@ -24,6 +24,7 @@ Fault injection, for tests and for trying the supervisor's fault handling:
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -31,8 +32,9 @@ import termios
 import threading
 import time
 import tty
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Iterable, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 from server.robot.ax12 import protocol as ax
 
@@ -86,20 +88,28 @@ class FirstOrderBackend:
     joint where it is (``move_by_hand`` moves it, as a person would during calibration).
     """
 
-    def __init__(self, keys: Iterable[int] = PHANTOMX_IDS, *, tau_s: float = 0.03, start_ticks: int = 512,
-                 load_per_tick: float = 8.0, voltage_dv: int = 111, temperature_c: int = 35):
+    def __init__(
+        self,
+        keys: Iterable[int] = PHANTOMX_IDS,
+        *,
+        tau_s: float = 0.03,
+        start_ticks: int = 512,
+        load_per_tick: float = 8.0,
+        voltage_dv: int = 111,
+        temperature_c: int = 35,
+    ):
         self.tau_s = tau_s
         self.load_per_tick = load_per_tick
         self._pos = {k: float(start_ticks) for k in keys}
         self._goal = dict(self._pos)
-        self._vmax = {k: _NO_LOAD_TICKS_S for k in self._pos}
-        self._torque = {k: False for k in self._pos}
-        self._t = {k: None for k in self._pos}
-        self._speed = {k: 0.0 for k in self._pos}
-        self.external_load = {k: 0 for k in self._pos}
-        self.voltage_dv = {k: voltage_dv for k in self._pos}
-        self.temperature_c = {k: temperature_c for k in self._pos}
-        self.overloaded = {k: False for k in self._pos}
+        self._vmax = dict.fromkeys(self._pos, _NO_LOAD_TICKS_S)
+        self._torque = dict.fromkeys(self._pos, False)
+        self._t = dict.fromkeys(self._pos)
+        self._speed = dict.fromkeys(self._pos, 0.0)
+        self.external_load = dict.fromkeys(self._pos, 0)
+        self.voltage_dv = dict.fromkeys(self._pos, voltage_dv)
+        self.temperature_c = dict.fromkeys(self._pos, temperature_c)
+        self.overloaded = dict.fromkeys(self._pos, False)
         self._lock = threading.Lock()
 
     def _advance(self, key: int, now: float) -> None:
@@ -212,9 +222,16 @@ class EmulatedServo:
 class BusEmulator:
     """AX-12A servos on a pty. ``device`` is the ``/dev/pts/N`` path to open as the bus."""
 
-    def __init__(self, ids: Iterable[int] = PHANTOMX_IDS, *, baud: int = 1_000_000,
-                 backend: ServoBackend | None = None, return_delay: int | None = None,
-                 byte_timing: bool = True, check_line_baud: bool = True):
+    def __init__(
+        self,
+        ids: Iterable[int] = PHANTOMX_IDS,
+        *,
+        baud: int = 1_000_000,
+        backend: ServoBackend | None = None,
+        return_delay: int | None = None,
+        byte_timing: bool = True,
+        check_line_baud: bool = True,
+    ):
         ids = tuple(ids)
         self.baud = baud
         self.backend: ServoBackend = backend if backend is not None else FirstOrderBackend(ids)
@@ -228,7 +245,7 @@ class BusEmulator:
                 table[ax.RETURN_DELAY_TIME] = return_delay
             s = EmulatedServo(key=sid, table=table)
             st = self.backend.state(sid, now)
-            table[ax.GOAL_POSITION:ax.GOAL_POSITION + 2] = ax.u16(st.position)  # goal = present at power-on
+            table[ax.GOAL_POSITION : ax.GOAL_POSITION + 2] = ax.u16(st.position)  # goal = present at power-on
             self._refresh(s, now)
             self.servos.append(s)
         self._master, self._slave = os.openpty()
@@ -241,7 +258,7 @@ class BusEmulator:
         self.bad_packets = 0
 
     # -- life cycle ---------------------------------------------------------------------------
-    def start(self) -> "BusEmulator":
+    def start(self) -> BusEmulator:
         self._thread = threading.Thread(target=self._serve, name="ax12-emulator", daemon=True)
         self._thread.start()
         return self
@@ -251,12 +268,10 @@ class BusEmulator:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         for fd in (self._master, self._slave):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass
 
-    def __enter__(self) -> "BusEmulator":
+    def __enter__(self) -> BusEmulator:
         return self.start() if self._thread is None else self
 
     def __exit__(self, *exc: object) -> None:
@@ -301,7 +316,7 @@ class BusEmulator:
         with self._lock:
             s = self.servo(servo_id)
             self._refresh(s, time.monotonic())
-            raw = s.table[address:address + length]
+            raw = s.table[address : address + length]
             return raw[0] if length == 1 else ax.word(raw)
 
     # -- the bus ------------------------------------------------------------------------------
@@ -341,8 +356,22 @@ class BusEmulator:
             speed = termios.tcgetattr(self._slave)[4]
         except termios.error:
             return None
-        for name in ("B9600", "B19200", "B38400", "B57600", "B115200", "B230400", "B460800", "B500000",
-                     "B576000", "B921600", "B1000000", "B2000000", "B3000000", "B4000000"):
+        for name in (
+            "B9600",
+            "B19200",
+            "B38400",
+            "B57600",
+            "B115200",
+            "B230400",
+            "B460800",
+            "B500000",
+            "B576000",
+            "B921600",
+            "B1000000",
+            "B2000000",
+            "B3000000",
+            "B4000000",
+        ):
             if getattr(termios, name, None) == speed:
                 return int(name[1:])
         return None
@@ -357,7 +386,9 @@ class BusEmulator:
 
     def _listeners(self, servo_id: int) -> list[EmulatedServo]:
         line = self._line_baud()
-        return [s for s in self.servos if (servo_id == ax.BROADCAST_ID or s.servo_id == servo_id) and self._hears(s, line)]
+        return [
+            s for s in self.servos if (servo_id == ax.BROADCAST_ID or s.servo_id == servo_id) and self._hears(s, line)
+        ]
 
     def _checksum_error(self, raw: bytes, t_rx: float) -> None:
         """An instruction with a wrong checksum: the addressed servo answers with the checksum bit."""
@@ -411,7 +442,7 @@ class BusEmulator:
                 s.last_error |= ax.ERR_RANGE
                 return b""
             self._refresh(s, now)
-            return bytes(s.table[addr:addr + length])
+            return bytes(s.table[addr : addr + length])
         if pkt.code == ax.WRITE:
             if len(p) < 2:
                 s.last_error |= ax.ERR_INSTRUCTION
@@ -445,7 +476,7 @@ class BusEmulator:
     def _reset(self, s: EmulatedServo, now: float) -> None:
         st = self.backend.state(s.key, now)
         s.table[:] = default_control_table(1, 1_000_000)  # factory reset: ID 1, 1 Mbps
-        s.table[ax.GOAL_POSITION:ax.GOAL_POSITION + 2] = ax.u16(st.position)
+        s.table[ax.GOAL_POSITION : ax.GOAL_POSITION + 2] = ax.u16(st.position)
         self.backend.set_torque(s.key, False, now)
 
     def _sync_write(self, p: bytes, now: float) -> None:
@@ -454,7 +485,7 @@ class BusEmulator:
         addr, length = p[0], p[1]
         line = self._line_baud()
         for i in range(2, len(p) - length, length + 1):
-            sid, data = p[i], p[i + 1:i + 1 + length]
+            sid, data = p[i], p[i + 1 : i + 1 + length]
             for s in self.servos:
                 if s.servo_id == sid and self._hears(s, line) and not self._swallowed(s):
                     s.received += 1
@@ -490,7 +521,7 @@ class BusEmulator:
             cw, ccw = ax.word(new, ax.CW_ANGLE_LIMIT), ax.word(new, ax.CCW_ANGLE_LIMIT)
             if (cw or ccw) and not cw <= goal <= ccw:
                 s.last_error |= ax.ERR_ANGLE_LIMIT
-                new[ax.GOAL_POSITION:ax.GOAL_POSITION + 2] = t[ax.GOAL_POSITION:ax.GOAL_POSITION + 2]
+                new[ax.GOAL_POSITION : ax.GOAL_POSITION + 2] = t[ax.GOAL_POSITION : ax.GOAL_POSITION + 2]
         t[:] = new
         if touches(ax.TORQUE_ENABLE):
             self.backend.set_torque(s.key, bool(t[ax.TORQUE_ENABLE]), now)

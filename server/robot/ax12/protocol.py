@@ -12,8 +12,8 @@ use these functions, and the unit tests check them against the manual's worked e
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 HEADER = b"\xff\xff"
 BROADCAST_ID = 0xFE

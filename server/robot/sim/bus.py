@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -49,4 +49,4 @@ class SimServoBus(ServoBus):
         self.robot.set_torque(enabled, None if ids is None else self._joints(ids))
 
 
-__all__ = ["SimServoBus", "JOINT_OF_ID"]
+__all__ = ["JOINT_OF_ID", "SimServoBus"]

@@ -13,6 +13,7 @@ Faults (sim only, for the fusion experiments): ``lens_covered`` (black), ``darkn
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 from concurrent.futures import Future
@@ -29,7 +30,7 @@ def apply_fault(rgb: np.ndarray, fault: str | None, rng: np.random.Generator) ->
     """The image as the fault makes it (the camera's own noise kept)."""
     if fault is None or fault == "no_frames":
         return rgb
-    img = rgb.astype(np.float32)
+    img: np.ndarray = rgb.astype(np.float32)
     if fault == "lens_covered":
         img = rng.normal(4.0, 1.5, img.shape)
     elif fault == "darkness":
@@ -80,14 +81,10 @@ class SimCamera(Camera):
 
     def submit(self, qpos: np.ndarray, t: float) -> None:
         """Queue the newest state for rendering; an older pending one is dropped."""
-        try:
+        with contextlib.suppress(queue.Empty):
             self._jobs.get_nowait()
-        except queue.Empty:
-            pass
-        try:
+        with contextlib.suppress(queue.Full):
             self._jobs.put_nowait(("front", qpos, t, None, None))
-        except queue.Full:
-            pass
 
     def view(self, qpos: np.ndarray, cam: mujoco.MjvCamera, width: int = 640, height: int = 480) -> np.ndarray:
         """An RGB picture of the scene from a free camera (for documentation and the dashboard)."""
@@ -105,7 +102,7 @@ class SimCamera(Camera):
             data = mujoco.MjData(self.model)
             renderer = mujoco.Renderer(self.model, height=self.height, width=self.width)
             big: dict[tuple[int, int], mujoco.Renderer] = {}
-        except BaseException as e:  # noqa: BLE001 - reported to the constructor
+        except BaseException as e:  # reported to the constructor
             self._error = e
             self._ready.set()
             return
@@ -138,7 +135,7 @@ class SimCamera(Camera):
                     self._latest = frame
                 if fut:
                     fut.set_result(frame)
-            except BaseException as e:  # noqa: BLE001 - handed to the waiting caller
+            except BaseException as e:  # handed to the waiting caller
                 if fut:
                     fut.set_exception(e)
         renderer.close()

@@ -16,10 +16,10 @@ import numpy as np
 from server.config.settings import Settings
 from server.robot.sim.camera import SimCamera
 from server.robot.sim.simulator import SimRobot
-from server.robot.sim.world import load_world
+from server.robot.sim.world import World, load_world
 
 
-def point_on_road(world, arc_m: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - World
+def point_on_road(world: World, arc_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(position (2,), unit direction (2,)) on the centre line ``arc_m`` from its first point."""
     pl = world.polyline
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pl, axis=0), axis=1))])
@@ -37,6 +37,7 @@ def make_pictures(arc_from_start_m: float = 1.8, out: Path = Path("docs/img")) -
     cam = SimCamera(r.model, 640, 480, 0)
     try:
         frame = cam.render(*r.state_copy())
+        assert frame is not None  # no camera fault set
         cv2.imwrite(str(out / "camera_park_curved.png"), frame.rgb[:, :, ::-1])
         mc = mujoco.MjvCamera()
         mc.type = mujoco.mjtCamera.mjCAMERA_FREE

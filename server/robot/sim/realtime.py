@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -50,8 +50,10 @@ class RealtimeStats:
     rate: float  # target real-time factor
 
     def as_dict(self) -> dict:
-        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in
-                ((f, getattr(self, f)) for f in self.__dataclass_fields__)}
+        return {
+            k: (round(v, 4) if isinstance(v, float) else v)
+            for k, v in ((f, getattr(self, f)) for f in self.__dataclass_fields__)
+        }
 
 
 class RealtimeSim:
@@ -61,8 +63,15 @@ class RealtimeSim:
     it while calling the robot. ``time`` is the simulated time.
     """
 
-    def __init__(self, robot: SimRobot, rate: float = 1.0, *, chunk_s: float = 0.005, max_lag_s: float = 0.25,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        robot: SimRobot,
+        rate: float = 1.0,
+        *,
+        chunk_s: float = 0.005,
+        max_lag_s: float = 0.25,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         if not rate > 0:
             raise ValueError(f"rate must be positive, got {rate}")
         self.robot = robot
@@ -83,7 +92,7 @@ class RealtimeSim:
         self._physics_s = 0.0
 
     # -- life cycle ---------------------------------------------------------------------------------
-    def start(self) -> "RealtimeSim":
+    def start(self) -> RealtimeSim:
         if self._thread is not None:
             raise RuntimeError("RealtimeSim already started")
         with self.lock:
@@ -107,7 +116,7 @@ class RealtimeSim:
         """The exception that stopped the stepping thread, if any."""
         return self._error
 
-    def __enter__(self) -> "RealtimeSim":
+    def __enter__(self) -> RealtimeSim:
         return self.start() if self._thread is None else self
 
     def __exit__(self, *exc: object) -> None:
@@ -147,7 +156,7 @@ class RealtimeSim:
                     self._stop.wait(wait)
                 else:
                     time.sleep(0)  # behind: still let the bus threads take the lock between chunks
-        except BaseException as e:  # noqa: BLE001 - reported through .error and stats
+        except BaseException as e:  # reported through .error and stats
             self._error = e
             raise
 
@@ -228,8 +237,14 @@ class SimServoBackend:
     and temperature are constant (``voltage_dv``, ``temperature_c``).
     """
 
-    def __init__(self, realtime: RealtimeSim, servo_ids: Sequence[int] = SERVO_IDS, *,
-                 voltage_dv: int = 111, temperature_c: int = 35) -> None:
+    def __init__(
+        self,
+        realtime: RealtimeSim,
+        servo_ids: Sequence[int] = SERVO_IDS,
+        *,
+        voltage_dv: int = 111,
+        temperature_c: int = 35,
+    ) -> None:
         self.realtime = realtime
         self.robot = realtime.robot
         self.lock = realtime.lock
@@ -260,8 +275,9 @@ class SimServoBackend:
             load = int(self.robot.load_ticks(idx)[0])
             qd = float(self.robot.data.qvel[self._vadr[j]])
         speed = int(round(max(-1023.0, min(1023.0, qd / _SPEED_UNIT_RAD_S))))
-        return ServoState(position=pos, speed=speed, load=load, voltage_dv=self.voltage_dv,
-                          temperature_c=self.temperature_c)
+        return ServoState(
+            position=pos, speed=speed, load=load, voltage_dv=self.voltage_dv, temperature_c=self.temperature_c
+        )
 
     def torque_enabled(self, key: int) -> bool:
         with self.lock:
@@ -284,4 +300,4 @@ def sim_bus_emulator(realtime: RealtimeSim, *, baud: int = 1_000_000, servo_ids:
     return emu
 
 
-__all__ = ["RealtimeSim", "RealtimeStats", "LockedSimBus", "SimServoBackend", "sim_bus_emulator"]
+__all__ = ["LockedSimBus", "RealtimeSim", "RealtimeStats", "SimServoBackend", "sim_bus_emulator"]

@@ -140,7 +140,7 @@ def _robot_xml(o: SceneOptions, sun: str = "") -> str:
       <site name="imu" pos="0 0 0"/>
       {sun}
       {cam}
-      {''.join(legs)}
+      {"".join(legs)}
     </body>"""
 
 
@@ -241,18 +241,18 @@ def scene_xml(world: World, grid: TerrainGrid, o: SceneOptions) -> str:
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.50 0.66 0.92" rgb2="0.88 0.92 1.0" width="256" height="256"/>
-    {''.join(assets)}
+    {"".join(assets)}
   </asset>
   <worldbody>
-    {''.join(geoms)}
+    {"".join(geoms)}
     {_obstacle_xml(world)}
     {_robot_xml(o, sun_xml)}
   </worldbody>
   <actuator>
-    {''.join(f'<motor name="{leg}_{part}" joint="{leg}_{part}"/>' for leg in LEGS for part in ("coxa", "femur", "tibia"))}
+    {"".join(f'<motor name="{leg}_{part}" joint="{leg}_{part}"/>' for leg in LEGS for part in ("coxa", "femur", "tibia"))}
   </actuator>
   <sensor>
-    {''.join(f'<touch name="{leg}_touch" site="{leg}_foot"/>' for leg in LEGS)}
+    {"".join(f'<touch name="{leg}_touch" site="{leg}_foot"/>' for leg in LEGS)}
   </sensor>
 </mujoco>"""
 

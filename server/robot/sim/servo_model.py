@@ -36,7 +36,9 @@ def drive(error_rad: np.ndarray, p: AX12Params) -> np.ndarray:
     return np.sign(e) * np.minimum(u, 1.0)
 
 
-def torque(goal_rad: np.ndarray, q_rad: np.ndarray, qdot_rad_s: np.ndarray, torque_on: np.ndarray, p: AX12Params) -> np.ndarray:
+def torque(
+    goal_rad: np.ndarray, q_rad: np.ndarray, qdot_rad_s: np.ndarray, torque_on: np.ndarray, p: AX12Params
+) -> np.ndarray:
     """Motor torque [N·m] of each servo given goal, position and velocity; 0 where torque is off."""
     u = drive(np.asarray(goal_rad) - np.asarray(q_rad), p)
     tau = p.stall_torque_nm * (u - np.asarray(qdot_rad_s) / p.no_load_speed_rad_s)

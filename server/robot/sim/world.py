@@ -205,7 +205,11 @@ class World:
         for start in range(0, len(xy), 20000):
             chunk = xy[start : start + 20000]
             lateral, _, _ = self.road_frame(chunk)
-            idx = np.where(lateral > 0, self.terrain_names.index(self.spec.verge.left), self.terrain_names.index(self.spec.verge.right))
+            idx = np.where(
+                lateral > 0,
+                self.terrain_names.index(self.spec.verge.left),
+                self.terrain_names.index(self.spec.verge.right),
+            )
             for p in self.spec.patch:
                 inside = np.linalg.norm(chunk - np.asarray(p.center), axis=1) <= p.radius_m
                 idx = np.where(inside, self.terrain_names.index(p.terrain), idx)
