@@ -24,7 +24,9 @@ FAULTS = ("lens_covered", "darkness", "overexposure", "no_frames")
 
 
 class FakeRuntime:
-    def __init__(self, world: str | Path = "park-curved", settings: Settings | None = None, *, sim: bool = True) -> None:
+    def __init__(
+        self, world: str | Path = "park-curved", settings: Settings | None = None, *, sim: bool = True
+    ) -> None:
         self.settings = settings or Settings()
         self.is_sim = sim
         self.world: World | None = load_world(world) if sim else None
@@ -45,11 +47,11 @@ class FakeRuntime:
         self.frame_index = 0
         self.model_path: str | None = None
         self.ticks = 0
-        self._last_view = None
+        self._last_view: tuple[Frame, VisionView] | None = None
         self._snap = self._make_snapshot(None, None)
 
     @classmethod
-    def for_sim(cls, world, settings, *, lockstep=False, seed=None) -> "FakeRuntime":
+    def for_sim(cls, world, settings, *, lockstep=False, seed=None) -> FakeRuntime:
         return cls(world, settings)
 
     # -- commands (thread-safe, non-blocking) ---------------------------------------------
@@ -191,7 +193,11 @@ class FakeRuntime:
             if self.running and self.ticks % 50 == 0:
                 self.cycle += 1
                 terrain = ("On", "Off_left", "On", "Off_right", "Off")[self.cycle % 5]
-                self.track.append(TrackPoint(self.t, self.pose[0], self.pose[1], terrain, "On", "visual" if self.cycle % 3 else "tactile"))
+                self.track.append(
+                    TrackPoint(
+                        self.t, self.pose[0], self.pose[1], terrain, "On", "visual" if self.cycle % 3 else "tactile"
+                    )
+                )
                 self.track = self.track[-500:]
             if camera or self._last_view is None:
                 self.frame_index += 1
@@ -218,13 +224,26 @@ class FakeRuntime:
         centers = np.full(len(path_rows), centre)
         q = 0.0 if "lens_covered" in self.faults else 0.8
         frame = Frame(rgb=img, t=self.t, index=k)
-        vision = VisionView(k, self.t, mask, (img[..., 0] // 2).astype(np.uint8), path_rows, centers, 0.01 * np.sin(k / 10.0), 0.045, q, "intrinsic")
+        vision = VisionView(
+            k,
+            self.t,
+            mask,
+            (img[..., 0] // 2).astype(np.uint8),
+            path_rows,
+            centers,
+            0.01 * np.sin(k / 10.0),
+            0.045,
+            q,
+            "intrinsic",
+        )
         return frame, vision
 
     def _make_snapshot(self, frame, vision, steering=(0.0, 0.0)) -> Snapshot:
         stats = {
             "gait": LoopStats("gait", self.settings.gait.tick_hz, self.settings.gait.tick_hz, 0.4, 1.0, 0, self.ticks),
-            "vision": LoopStats("vision", self.settings.camera.fps, self.settings.camera.fps, 1.0, 2.0, 0, self.frame_index),
+            "vision": LoopStats(
+                "vision", self.settings.camera.fps, self.settings.camera.fps, 1.0, 2.0, 0, self.frame_index
+            ),
         }
         return Snapshot(
             t=self.t,

@@ -22,6 +22,7 @@ import time
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from control.gait.kinematics import LegGeometry
 from server.learning.session import world_terrains
@@ -47,7 +48,7 @@ _XS = {"x": {"time": False}}  # uplot: the x axis is robot time in seconds, not 
 TRACK_CAPACITY = TRACK_POINTS
 
 
-def srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
+def srgb_to_linear(rgb: npt.ArrayLike) -> np.ndarray:
     """sRGB 0..255 -> linear-light 0..255 (IEC 61966-2-1).
 
     viser's client converts a node's single colour from sRGB but shows per-vertex colours as given

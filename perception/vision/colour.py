@@ -21,6 +21,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from perception.vision.image import bottom_centre, check_rgb
@@ -50,7 +51,7 @@ def _scaled(hsv: np.ndarray) -> np.ndarray:
     return hsv * np.array([1.0, 0.5, 0.25])
 
 
-def delta_e(hsv_e: np.ndarray, hsv_l: np.ndarray) -> np.ndarray:
+def delta_e(hsv_e: npt.ArrayLike, hsv_l: npt.ArrayLike) -> np.ndarray:
     """Colour distance ΔE* of Eq. 4.9 between HSV colours (OpenCV 8-bit scales), broadcasting.
 
     The hue difference is the shorter way round the 180-unit circle.

@@ -100,7 +100,8 @@ def test_more_keeps_the_round_and_collects_the_terrain_again():
     assert "round kept (2 cycles of asphalt)" in w.message
     assert w.placed() == 2
     _collect(w, 2)
-    assert w.collected["asphalt"] == 4 and w.state is LearningState.ASK
+    # (mypy keeps w.state narrowed to PLACE from the assert above, across the calls that change it)
+    assert w.collected["asphalt"] == 4 and w.state is LearningState.ASK  # type: ignore[comparison-overlap]
     w.next()
     assert w.terrain == "grass"
     with pytest.raises(LearningError, match="more: only in state ask"):

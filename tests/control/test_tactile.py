@@ -39,7 +39,7 @@ def test_border_then_on_flips_sign_and_weights_by_eq_4_6():
     assert (c.history[0].weight, c.history[0].sign) == (0.5, 1)
     c.update(ON)  # fourth case: s_prev = +1 kept; still n_b = 4
     assert (c.history[0].weight, c.history[0].sign) == (0.5, 1)
-    x = [F(1, 2), F(1, 2), F(-1, 2), F(-1, 2), F(-1, 2), F(-1, 2), 0, 0]
+    x: list[F] = [F(1, 2), F(1, 2), F(-1, 2), F(-1, 2), F(-1, 2), F(-1, 2), F(0), F(0)]
     assert c.action == pytest.approx(law(x))
     assert c.action == pytest.approx(0.06875)
     # Eq. 4.18: population variance of w_i s_i over the 8 samples
@@ -89,7 +89,7 @@ def test_history_is_capped_at_n_and_counts_only_what_is_in_it():
 def test_parameters_enter_the_law():
     c = run([R, R], kp=2.0, eta=1.0, w_b=0.25)
     assert c.action == pytest.approx(2.0 * (0.25 / 1 + 0.25 / 2))
-    with pytest.raises(ValueError, match="Eq. 4.5"):
+    with pytest.raises(ValueError, match=r"Eq. 4.5"):
         TactileParams(w_b=2.0, w_off=1.0)
 
 

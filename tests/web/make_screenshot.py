@@ -14,12 +14,25 @@ import urllib.request
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
-        "--no-first-run", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def post(url, body=None):
-    req = urllib.request.Request(url, data=None if body is None else json.dumps(body).encode(), method="POST", headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(
+        url,
+        data=None if body is None else json.dumps(body).encode(),
+        method="POST",
+        headers={"Content-Type": "application/json"},
+    )
     return json.loads(urllib.request.urlopen(req, timeout=10).read())
 
 
@@ -27,9 +40,16 @@ def main(seconds: float = 60.0, out: str = "docs/img/dashboard.png") -> None:
     from playwright.sync_api import sync_playwright
 
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    links = {}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert proc.stdout is not None
+    links: dict[str, str] = {}
     while not {"rest", "dashboard"} <= set(links):
         line = proc.stdout.readline()
         if not line and proc.poll() is not None:

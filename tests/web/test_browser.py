@@ -23,8 +23,14 @@ pytestmark = pytest.mark.browser
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
-    "--no-first-run", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -61,6 +67,7 @@ def service():
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1", HEXROAD_LEARNING__OUT_ROOT=learn_root)
     cmd = [sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--dashboard-port", "0", "--no-rerun"]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None
     links: dict[str, str] = {}
     lines = []
     end = time.monotonic() + 180
@@ -101,7 +108,8 @@ def browser():
 
 def _camera_src(page) -> str | None:
     return page.evaluate(
-        """() => { const im = Array.from(document.querySelectorAll('img')).find(i => i.naturalWidth >= 200 && (i.src.startsWith('blob:') || i.src.startsWith('data:')));
+        """() => { const im = Array.from(document.querySelectorAll('img')).find(i => i.naturalWidth >= 200
+                       && (i.src.startsWith('blob:') || i.src.startsWith('data:')));
                    return im ? im.src.slice(0, 120) : null; }"""
     )
 
@@ -112,7 +120,9 @@ def _blue_track_pixels(png: bytes) -> int:
     import cv2
     import numpy as np
 
-    bgr = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    dec = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    assert dec is not None
+    bgr = dec.astype(int)
     view = bgr[: bgr.shape[0] - 120, : int(bgr.shape[1] * 0.6)]
     return int((np.abs(view - np.array([245, 100, 40])).max(axis=2) <= 40).sum())
 
@@ -149,7 +159,11 @@ def test_teleop_page_drives_with_the_keyboard_and_release_stops(service, browser
         page.locator("body").click()  # focus
         p0 = _get(f"{rest}/api/status")["pose"]
         page.keyboard.down("ArrowUp")
-        st = _wait(lambda: (s := _get(f"{rest}/api/status"))["mode"] == "teleop" and s["steering"]["v"] > 0 and s, 10, "a teleop command")
+        st = _wait(
+            lambda: (s := _get(f"{rest}/api/status"))["mode"] == "teleop" and s["steering"]["v"] > 0 and s,
+            10,
+            "a teleop command",
+        )
         assert st["running"]
 
         def moved():
@@ -177,7 +191,9 @@ def test_teleop_page_drives_with_the_keyboard_and_release_stops(service, browser
 
 def _input(page, label: str):
     # viser's <label for> does not point at its input: find the input in the label's row
-    return page.locator(f'xpath=//label[text()="{label}"]/ancestor::div[contains(@class,"mantine-Flex-root")][1]//input')
+    return page.locator(
+        f'xpath=//label[text()="{label}"]/ancestor::div[contains(@class,"mantine-Flex-root")][1]//input'
+    )
 
 
 def test_learning_wizard_from_the_dashboard(service, browser):

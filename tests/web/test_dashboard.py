@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 from fake_runtime import FakeRuntime
 
 from server.runtime.snapshot import TrackPoint
@@ -38,8 +37,10 @@ def test_terrain_map_and_camera_overlay():
     assert len(np.unique(img.reshape(-1, 3), axis=0)) >= 3  # road, two verges
     rt.step(0.02)
     out = draw_camera(rt.snapshot())
-    assert out.shape == rt.snapshot().frame.rgb.shape
-    assert not np.array_equal(out, rt.snapshot().frame.rgb)  # mask and path drawn
+    frame = rt.snapshot().frame
+    assert out is not None and frame is not None
+    assert out.shape == frame.rgb.shape
+    assert not np.array_equal(out, frame.rgb)  # mask and path drawn
     assert set(TERRAIN_COLOURS) == {"On", "Off", "Off_left", "Off_right"}
 
 
@@ -51,7 +52,9 @@ def test_srgb_to_linear_hand_computed():
 
 
 def test_track_segments_keep_one_shape_and_colour_by_predicted_terrain():
-    pts = [TrackPoint(float(i), 0.1 * i, 0.0, t, None, "visual") for i, t in enumerate(["On", "On", "Off_left", "Bogus"])]
+    pts = [
+        TrackPoint(float(i), 0.1 * i, 0.0, t, None, "visual") for i, t in enumerate(["On", "On", "Off_left", "Bogus"])
+    ]
     segs, cols = track_segments(pts, capacity=5)
     assert segs.shape == cols.shape == (5, 2, 3)
     assert np.allclose(segs[0], [[0.0, 0.0, 0.03], [0.1, 0.0, 0.03]])
@@ -70,6 +73,7 @@ def test_track_segments_keep_one_shape_and_colour_by_predicted_terrain():
 def test_dashboard_serves_and_updates_connected_clients():
     import viser
     import websockets
+    from websockets.typing import Subprotocol
 
     rt = FakeRuntime()
     rt.set_mode("autonomous")
@@ -79,14 +83,17 @@ def test_dashboard_serves_and_updates_connected_clients():
     stop = threading.Event()
     walker = _walk(rt, stop)
     try:
+
         async def watch() -> int:
             n = 0
-            async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None) as ws:
+            async with websockets.connect(
+                f"ws://127.0.0.1:{port}", subprotocols=[Subprotocol(f"viser-v{viser.__version__}")], max_size=None
+            ) as ws:
                 end = time.monotonic() + 2.5
                 while time.monotonic() < end:
                     try:
                         m = await asyncio.wait_for(ws.recv(), timeout=0.5)
-                    except asyncio.TimeoutError:
+                    except TimeoutError:
                         continue
                     n += len(m)
             return n
@@ -153,7 +160,13 @@ def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
     from server.robot.sim.world import load_world
     from web.dashboard import default_terrains, learning_markdown
 
-    assert default_terrains(load_world("park-straight")) == ["asphalt", "grass", "dirt", "grass-asphalt", "asphalt-dirt"]
+    assert default_terrains(load_world("park-straight")) == [
+        "asphalt",
+        "grass",
+        "dirt",
+        "grass-asphalt",
+        "asphalt-dirt",
+    ]
     s = LearningSession(plan_from(["asphalt", "grass"], 5, "manual"), tmp_path, world="park-straight")
     text = learning_markdown(s.view())
     assert text.startswith("**place** — place the robot on asphalt (1 of 2), then confirm")

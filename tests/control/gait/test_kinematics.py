@@ -65,7 +65,11 @@ def test_all_legs_at_once_and_leg_points_end_at_the_foot():
     "leg, p, why",
     [
         (0, [0.6, 0.5, -0.09], "out of reach"),  # beyond femur + tibia
-        (3, [0.122 + 0.052 * np.cos(-np.pi / 4), -0.061 + 0.052 * np.sin(-np.pi / 4), -0.01], "out of reach"),  # at the femur joint
+        (
+            3,
+            [0.122 + 0.052 * np.cos(-np.pi / 4), -0.061 + 0.052 * np.sin(-np.pi / 4), -0.01],
+            "out of reach",
+        ),  # at the femur joint
         (2, [-0.2, 0.0, -0.09], "outside the limits"),  # behind the body: coxa past 81 deg
         (1, [0.0, 0.22, 0.15], "outside the limits"),  # straight up over the shoulder
     ],

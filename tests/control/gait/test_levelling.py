@@ -40,7 +40,9 @@ def test_fit_plane_needs_three_feet():
 def test_basis_is_orthogonal_and_rotation_proper_eq_2_23_2_24():
     plane = Plane(0.3, -0.25, -0.1)
     bx, by, bz = basis(plane)
-    assert np.dot(bx, by) == pytest.approx(0) and np.dot(bx, bz) == pytest.approx(0) and np.dot(by, bz) == pytest.approx(0)
+    assert (
+        np.dot(bx, by) == pytest.approx(0) and np.dot(bx, bz) == pytest.approx(0) and np.dot(by, bz) == pytest.approx(0)
+    )
     R = rotation(plane)
     assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
     # b_x keeps the forward direction in the x-z plane (Eq. 2.23); b_z is the plane's normal.
@@ -54,7 +56,7 @@ def test_level_puts_tilted_feet_at_minus_h_with_the_centroid_on_the_axis(a, b, c
     every foot is at z' = -h and their centroid is on the body's z axis."""
     h = 0.09
     feet = _on_plane(a, b, c)
-    R, t, new = level(feet, h)
+    _R, t, new = level(feet, h)
     assert np.allclose(new[:, 2], -h, atol=1e-12)
     assert np.allclose(new[:, :2].mean(axis=0), 0.0, atol=1e-12)
     # Rigid: distances between feet are kept.

@@ -4,13 +4,24 @@ import numpy as np
 import pytest
 
 from control.gait.kinematics import LegGeometry
-from perception.records import FEMUR, PHASES, TRIPLE_A, TRIPLE_B, joint
 from control.gait.tripod import GaitParams, Stage, TripodGait, neutral_stance
+from perception.records import FEMUR, PHASES, TRIPLE_A, TRIPLE_B, joint
 
 PARAMS = GaitParams(
-    body_height_m=0.09, stance_radius_m=0.15, lift_height_m=0.04, max_step_m=0.04, max_turn_deg=12.0,
-    levelling_s=0.3, lift_s=0.12, forward_s=0.2, down_speed_m_s=0.06, max_down_m=0.06,
-    e_threshold_scale=1.0, e_threshold_ticks=None, tick_hz=50.0, stand_s=1.0,
+    body_height_m=0.09,
+    stance_radius_m=0.15,
+    lift_height_m=0.04,
+    max_step_m=0.04,
+    max_turn_deg=12.0,
+    levelling_s=0.3,
+    lift_s=0.12,
+    forward_s=0.2,
+    down_speed_m_s=0.06,
+    max_down_m=0.06,
+    e_threshold_scale=1.0,
+    e_threshold_ticks=None,
+    tick_hz=50.0,
+    stand_s=1.0,
 )
 DT = 1.0 / PARAMS.tick_hz
 
@@ -76,11 +87,11 @@ def test_phase_order_in_the_emitted_samples():
             d.femur_error[leg] = 10.0 if g.phase in (3, 7) and g.feet[leg][2] < -0.09 + 0.01 else 0.0
 
     for _ in range(3):
-        cycle, samples = _one_cycle(d, touch)
+        cycle, _samples = _one_cycle(d, touch)
         phases = [s.phase for s in cycle.samples]
         runs = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]
         assert [PHASES[p] for p in runs] == list(PHASES)
-        t, ph, err = cycle.arrays()
+        t, _ph, err = cycle.arrays()
         assert err.shape == (len(cycle.samples), 6) and np.all(np.diff(t) > 0)
         assert cycle.speed_m_s == 0.045
 
@@ -140,7 +151,7 @@ def test_the_second_half_moves_triple_b():
     d.gait.command(0.045, 0.0)
     d.until_walking()
     g = d.gait
-    lifted = {}
+    lifted: dict[str, set[int]] = {}
     while g.cycle_index == 0:
         z0 = g.feet[:, 2].copy()
         d.step()

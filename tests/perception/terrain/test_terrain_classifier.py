@@ -16,11 +16,20 @@ PARK = ["asphalt", "grass", "dirt", "asphalt-grass", "grass-asphalt", "asphalt-d
 def test_seed_class_map():
     m = ClassMap()
     want = {
-        "asphalt": "On", "grass": "Off", "dirt": "Off",
-        "asphalt-grass": "Off_right", "grass-asphalt": "Off_left",  # Fig. 5.3
-        "asphalt-dirt": "Off_right", "dirt-asphalt": "Off_left",
-        "wood": "On", "pillows": "Off", "wood-pillows": "Off_right", "pillows-wood": "Off_left",  # Fig. 5.2
-        "gravel": "Off", "gravel-asphalt": "Off_left", "grass-dirt": "Off",
+        "asphalt": "On",
+        "grass": "Off",
+        "dirt": "Off",
+        "asphalt-grass": "Off_right",
+        "grass-asphalt": "Off_left",  # Fig. 5.3
+        "asphalt-dirt": "Off_right",
+        "dirt-asphalt": "Off_left",
+        "wood": "On",
+        "pillows": "Off",
+        "wood-pillows": "Off_right",
+        "pillows-wood": "Off_left",  # Fig. 5.2
+        "gravel": "Off",
+        "gravel-asphalt": "Off_left",
+        "grass-dirt": "Off",
     }
     assert {k: m.generic(k) for k in want} == want
 
@@ -31,7 +40,7 @@ def test_class_map_is_data():
     assert ClassMap.from_dict(m.to_dict()) == m
     for bad in ["", "a-b-c", "asphalt-", None]:
         with pytest.raises(ClassMapError):
-            m.generic(bad)
+            m.generic(bad)  # type: ignore[arg-type]  # None on purpose
     with pytest.raises(ClassMapError, match="not one of"):
         ClassMap(overrides={"x": "Maybe"})
 
@@ -52,7 +61,7 @@ def test_two_fold_cv_on_distinct_terrains(park):
     r = C.cross_validate(x, y, folds=2)
     assert r.n_cycles == 210 and r.labels == ["On", "Off", "Off_left", "Off_right"]
     assert r.accuracy >= 0.95 and r.sub_accuracy >= 0.9
-    assert all(v >= 0.9 for v in r.per_class_recall.values())
+    assert all(v is not None and v >= 0.9 for v in r.per_class_recall.values())
     assert sum(map(sum, r.confusion)) == 210 and sum(map(sum, r.sub_confusion)) == 210
     assert [sum(row) for row in r.confusion] == [30, 60, 60, 60]
     text = r.to_text()
@@ -86,14 +95,16 @@ def test_model_of_another_feature_version_refused(park):
     x, y = park
     m = C.train(x, y)
     m.feature_version = FEATURE_VERSION + 1
-    with pytest.raises(C.TerrainModelError, match=r"old.skops: model was trained on feature version 2.*computes version 1"):
+    with pytest.raises(
+        C.TerrainModelError, match=r"old.skops: model was trained on feature version 2.*computes version 1"
+    ):
         C.loads(C.dumps(m), source="old.skops")
 
 
 def test_corrupt_and_foreign_models_refused():
-    with pytest.raises(C.TerrainModelError, match="x.skops: not a readable terrain model"):
+    with pytest.raises(C.TerrainModelError, match=r"x.skops: not a readable terrain model"):
         C.loads(b"this is not a zip", source="x.skops")
-    with pytest.raises(C.TerrainModelError, match="y.skops: not a hexroad terrain model"):
+    with pytest.raises(C.TerrainModelError, match=r"y.skops: not a hexroad terrain model"):
         C.loads(sio.dumps({"hello": 1}), source="y.skops")
 
 
@@ -103,7 +114,7 @@ def test_bad_training_data(park):
         C.train(x, y[:-1] + [""])
     bad = x.copy()
     bad[5, 3] = np.nan
-    with pytest.raises(C.TrainingError, match="NaN.*sample 5"):
+    with pytest.raises(C.TrainingError, match=r"NaN.*sample 5"):
         C.train(bad, y)
     few = x[:33], y[:33]  # 30 asphalt + 3 grass
     with pytest.raises(C.TrainingError, match=r"too few cycles: 'grass' has 3; need at least 5"):

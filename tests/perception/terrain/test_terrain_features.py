@@ -43,7 +43,14 @@ def test_layout_and_version():
     assert N_FEATURES == 240 and isinstance(FEATURE_VERSION, int)
     names = feature_names()
     assert len(names) == 240 and len(set(names)) == 240
-    assert names[:6] == ["LF.coxa/BL/min", "LF.coxa/BL/max", "LF.coxa/BL/mean", "LF.coxa/BL/median", "LF.coxa/BL/std", "LF.coxa/UP/min"]
+    assert names[:6] == [
+        "LF.coxa/BL/min",
+        "LF.coxa/BL/max",
+        "LF.coxa/BL/mean",
+        "LF.coxa/BL/median",
+        "LF.coxa/BL/std",
+        "LF.coxa/UP/min",
+    ]
     assert names[(4 * 8 + 7) * 5 + 4] == "RF.femur/D'/std"
 
 

@@ -19,7 +19,7 @@ def test_table_equals_brute_force_eq_4_9():
     table = col.learn(None, learnt, thr)
     cells = col._cell_hsv()
     lhsv = col._cell_hsv()[((learnt >> 2).astype(int) * [4096, 64, 1]).sum(axis=1)]
-    d = np.min([col.delta_e(cells, l) for l in lhsv], axis=0)
+    d = np.min([col.delta_e(cells, c) for c in lhsv], axis=0)
     assert np.array_equal(table.reshape(-1), d < thr)
     assert 0 < table.sum() < table.size
 
@@ -46,7 +46,7 @@ def test_colour_finds_the_lit_road_but_not_its_shadow():
     sc = render(320, 240, seed=4)
     table = col.learn_bottom_centre(sc.rgb, 12.0, 1 / 3, 1 / 6)
     m = col.colour_mask(sc.rgb, table).astype(bool)
-    lit, shade = sc.road & ~sc.shadow, sc.road & sc.shadow
+    lit = sc.road & ~sc.shadow
     # the bottom-centre region of this scene is half in shadow, so both get learnt a bit; the verge never
     assert m[~sc.road].mean() < 0.05
     assert m[lit].mean() > 0.5

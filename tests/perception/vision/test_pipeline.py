@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from perception.vision.colour import colour_mask, learn_bottom_centre
+from perception.vision.colour import colour_mask
 from perception.vision.image import ImageError
 from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
 from perception.vision.synthetic import render, true_theta_deg
@@ -53,8 +53,14 @@ def test_bad_params_and_inputs():
 
 @pytest.mark.parametrize(
     "frame",
-    [None, np.zeros((48, 64), np.uint8), np.zeros((0, 64, 3), np.uint8), np.zeros((48, 64, 3), np.uint8),
-     np.zeros((48, 64, 4), np.uint8), "not an image"],
+    [
+        None,
+        np.zeros((48, 64), np.uint8),
+        np.zeros((0, 64, 3), np.uint8),
+        np.zeros((48, 64, 3), np.uint8),
+        np.zeros((48, 64, 4), np.uint8),
+        "not an image",
+    ],
     ids=["none", "one-channel", "zero-size", "all-black", "four-channel", "str"],
 )
 @pytest.mark.parametrize("method", ["intrinsic", "colour"])
@@ -108,4 +114,8 @@ def test_adaptive_threshold_takes_the_road_from_the_moved_region():
         p = IntrinsicParams(theta_deg=158.0, roi_width=1 / 6, roi_outside=0.25, roi_centre=centre, open_px=0)
         m = IntrinsicDetector(p)(img)
         other = slice(80, 160) if road.start == 0 else slice(0, 80)
-        assert m[:, road][:, 5:-5].mean() > 0.95 and m[:, other][:, 5:-5].mean() < 0.05, (centre, m[:, road].mean(), m[:, other].mean())
+        assert m[:, road][:, 5:-5].mean() > 0.95 and m[:, other][:, 5:-5].mean() < 0.05, (
+            centre,
+            m[:, road].mean(),
+            m[:, other].mean(),
+        )

@@ -60,7 +60,7 @@ def test_shipped_model_rates_a_normal_scene_above_a_dark_one():
 def test_model_file_errors_name_the_file(tmp_path):
     bad = tmp_path / "q.json"
     bad.write_text("{")
-    with pytest.raises(ModelFileError, match="q.json: malformed"):
+    with pytest.raises(ModelFileError, match=r"q.json: malformed"):
         load_quality_model(bad)
     bad.write_text('{"mu_b": 1}')
     with pytest.raises(ModelFileError, match="needs numbers"):

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from vision_roads import evaluate, roads_dir
 
 pytestmark = pytest.mark.realdata

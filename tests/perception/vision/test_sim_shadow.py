@@ -19,7 +19,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from server.config.settings import Settings  # noqa: E402
-from server.runtime.supervisor import SIM_THETA_DEG
+from server.runtime.supervisor import SIM_THETA_DEG  # noqa: E402
 from server.vision.facade import Vision  # noqa: E402
 
 
@@ -52,7 +52,7 @@ def step_score(rgb):
 
 def iou(a, b):
     a, b = a > 0, b > 0
-    return np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b))
+    return np.count_nonzero(a & b) / max(1, int(np.count_nonzero(a | b)))
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,9 @@ def shadow_frame():
             p = world.polyline[i] + (s - world._cum[i]) * world._seg_dir[i]
             heading = float(np.degrees(np.arctan2(world._seg_dir[i][1], world._seg_dir[i][0])))
             robot.place(float(p[0]), float(p[1]), heading)
-            rgb = cam.render(robot.data.qpos.copy(), 0.0).rgb
+            frame = cam.render(robot.data.qpos.copy(), 0.0)
+            assert frame is not None
+            rgb = frame.rgb
             frames.append((step_score(rgb), s, p, heading, rgb))
         score, s, p, heading, rgb = max(frames, key=lambda f: f[0])
         del frames
@@ -101,6 +103,9 @@ def test_intrinsic_covers_the_shadowed_road_better_than_colour(shadow_frame):
     rgb, truth = shadow_frame["rgb"], shadow_frame["truth"]
     i_int = iou(vis.mask(rgb, "intrinsic"), truth)
     i_col = iou(vis.mask(rgb, "colour"), truth)
-    print(f"sim shadow frame at {shadow_frame['arc_m']:.2f} m, step {shadow_frame['score']:.2f}, θ {vis.theta_deg}: IoU intrinsic {i_int:.3f} colour {i_col:.3f}")
+    print(
+        f"sim shadow frame at {shadow_frame['arc_m']:.2f} m, step {shadow_frame['score']:.2f}, θ {vis.theta_deg}: "
+        f"IoU intrinsic {i_int:.3f} colour {i_col:.3f}"
+    )
     assert i_int > i_col, (i_int, i_col, vis.theta_deg, shadow_frame["arc_m"])
     assert i_int > 0.7, (i_int, vis.theta_deg)

@@ -18,7 +18,13 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[3]
 
-RUGD_PATH = {"asphalt": (64, 64, 64), "concrete": (101, 101, 11), "gravel": (255, 128, 0), "dirt": (108, 64, 20), "sand": (255, 229, 204)}
+RUGD_PATH = {
+    "asphalt": (64, 64, 64),
+    "concrete": (101, 101, 11),
+    "gravel": (255, 128, 0),
+    "dirt": (108, 64, 20),
+    "sand": (255, 229, 204),
+}
 CAMVID_PATH = (3, 4)  # Road, Pavement (MANIFEST.md)
 UMICH_PATH = (0, 1, 14, 16)  # road, sidewalk, crosswalk, gravel (MANIFEST.md)
 
@@ -45,7 +51,9 @@ def road_images(d: Path) -> list[RoadImage]:
                 continue
             shadow = row["shadow"].strip().lower()
             shadowed = shadow.startswith(("yes", "partial", "cast"))
-            out.append(RoadImage(Path(row["file"]).stem, row["file"].split("/")[0], d / row["file"], d / row["mask"], shadowed))
+            out.append(
+                RoadImage(Path(row["file"]).stem, row["file"].split("/")[0], d / row["file"], d / row["mask"], shadowed)
+            )
     return out
 
 
@@ -59,6 +67,7 @@ def read_rgb(p: Path) -> np.ndarray:
 def ground_truth(r: RoadImage) -> np.ndarray:
     """bool (H, W): path pixels by the MANIFEST's class ids."""
     m = cv2.imread(str(r.mask), cv2.IMREAD_UNCHANGED)
+    assert m is not None, f"{r.mask}: cannot read"
     if r.source == "rugd":
         rgb = cv2.cvtColor(m[..., :3], cv2.COLOR_BGR2RGB)
         gt = np.zeros(rgb.shape[:2], bool)
@@ -86,9 +95,8 @@ def evaluate(d: Path, settings=None, thetas: dict | None = None) -> list[dict]:
 
     ``thetas``: source -> θ to skip the calibration (filled in when given empty).
     """
-    from server.vision.facade import Vision
-
     from server.config.settings import Settings
+    from server.vision.facade import Vision
 
     settings = settings or Settings()
     imgs = road_images(d)
@@ -105,18 +113,30 @@ def evaluate(d: Path, settings=None, thetas: dict | None = None) -> list[dict]:
                 thetas[src] = theta
         for r, rgb in zip(group, rgbs):
             gt = ground_truth(r)
-            row = {"name": r.name, "source": src, "shadowed": r.shadowed, "theta_deg": theta, "has_path": bool(gt[gt.shape[0] // 2 :].any())}
+            row = {
+                "name": r.name,
+                "source": src,
+                "shadowed": r.shadowed,
+                "theta_deg": theta,
+                "has_path": bool(gt[gt.shape[0] // 2 :].any()),
+            }
             for method in ("colour", "intrinsic"):
                 mask = vis.mask(rgb, method)
                 row[method] = iou_lower_half(mask, gt)
-                row[method + "_road_frac"] = float(np.count_nonzero(mask[mask.shape[0] // 2 :]) / mask[mask.shape[0] // 2 :].size)
+                row[method + "_road_frac"] = float(
+                    np.count_nonzero(mask[mask.shape[0] // 2 :]) / mask[mask.shape[0] // 2 :].size
+                )
             out.append(row)
     return out
 
 
 def table(rows: list[dict]) -> str:
     lines = ["| images | n | colour IoU | intrinsic IoU |", "|---|---|---|---|"]
-    groups = [("shadowed", lambda r: r["shadowed"]), ("not shadowed", lambda r: not r["shadowed"]), ("all", lambda r: True)]
+    groups = [
+        ("shadowed", lambda r: r["shadowed"]),
+        ("not shadowed", lambda r: not r["shadowed"]),
+        ("all", lambda r: True),
+    ]
     for name, sel in groups:
         rs = [r for r in rows if sel(r) and r["has_path"]]
         if rs:
@@ -132,8 +152,10 @@ if __name__ == "__main__":
         raise SystemExit("no ../shared/data/roads (set HEXROAD_ROADS_DIR)")
     rows = evaluate(d)
     for r in rows:
-        print(f"{r['source']:12s} {r['name']:22s} shadow={int(r['shadowed'])} θ={r['theta_deg']:5.1f} "
-              f"colour={r['colour'] if r['colour'] is None else round(r['colour'], 3)} "
-              f"intrinsic={r['intrinsic'] if r['intrinsic'] is None else round(r['intrinsic'], 3)} "
-              f"frac c={r['colour_road_frac']:.2f} i={r['intrinsic_road_frac']:.2f}")
+        print(
+            f"{r['source']:12s} {r['name']:22s} shadow={int(r['shadowed'])} θ={r['theta_deg']:5.1f} "
+            f"colour={r['colour'] if r['colour'] is None else round(r['colour'], 3)} "
+            f"intrinsic={r['intrinsic'] if r['intrinsic'] is None else round(r['intrinsic'], 3)} "
+            f"frac c={r['colour_road_frac']:.2f} i={r['intrinsic_road_frac']:.2f}"
+        )
     print(table(rows))

@@ -56,6 +56,7 @@ def test_bad_settings_files_name_file_and_field(tmp_path, body, needle):
 def test_every_parameter_is_documented_and_the_reference_table_is_current():
     table = parameter_table()
     for section, sf in Settings.model_fields.items():
+        assert sf.annotation is not None
         for name, f in sf.annotation.model_fields.items():
             assert f.description, f"{section}.{name} has no description"
             assert f"`{section}.{name}`" in table
@@ -66,5 +67,7 @@ def test_every_parameter_is_documented_and_the_reference_table_is_current():
 def test_cli_config_error_is_one_line(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("[tactile]\nkp = 'x'\n")
-    r = subprocess.run([sys.executable, "-m", "server.cli.main", "--config", str(f), "config", "show"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "server.cli.main", "--config", str(f), "config", "show"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "tactile.kp" in r.stderr

@@ -15,6 +15,7 @@ def test_shipped_scenarios_load_with_their_worlds_and_events():
     kinds = [(e.kind, e.at_s) for e in lid.events]
     assert ("fault", 100.0) in kinds and ("push", 110.0) in kinds
     fault = next(e for e in lid.events if e.kind == "fault")
+    assert fault.duration_s is not None
     assert fault.fault == "lens_covered" and fault.at_s + fault.duration_s == 220.0
     fp = load_scenario("false-positive")
     assert fp.world.name == "park-gravel" and fp.world.spec.verge.left == "gravel"

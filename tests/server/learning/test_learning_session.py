@@ -20,6 +20,7 @@ def run(rt: Runtime, seconds: float) -> None:
 
 def until(rt: Runtime, state: str, sim_s: float = 60.0) -> None:
     t_end = rt.clock.now() + sim_s
+    assert rt.learning is not None
     while rt.learning.wizard.state.value != state:
         assert rt.clock.now() < t_end, f"wizard still {rt.learning.wizard.state.value} ({rt.learning.wizard.message})"
         run(rt, 1.0)
@@ -122,6 +123,7 @@ def test_semi_autonomous_learning_walks_the_borders_by_vision(tmp_path):
             r.learning_action("place")
             r.learning_action("placed")
             until(r, "ask", sim_s=60.0)
+            assert r.learning is not None
             assert "sim ground truth" in r.learning.wizard.message
             on, n = r.learning.truth
             assert n == 6 and on >= 5, r.learning.wizard.message
@@ -138,7 +140,7 @@ def test_a_round_that_cannot_get_its_file_leaves_the_robot_standing(rt, tmp_path
     # a file of that name is already there (a clock set back, a copied session): never appended to
     blocker = out / f"learn-{rt.learning.stamp}-r01-asphalt.jsonl"
     blocker.write_text("earlier data\n")
-    with pytest.raises(ValueError, match="out: cannot create the round's file .* dataset file exists"):
+    with pytest.raises(ValueError, match=r"out: cannot create the round's file .* dataset file exists"):
         rt.learning_action("placed")
     assert rt.learning.wizard.state.value == "place" and not rt.learning.walking
     assert blocker.read_text() == "earlier data\n"
@@ -151,11 +153,35 @@ def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
     from server.cli.main import main
 
     out = tmp_path / "s"
-    rc = main(["sim", "learn", "--world", "park-straight", "--terrains", "asphalt,grass", "--cycles", "5",
-               "--rounds", "2", "--drive", "manual", "--seed", "2", "--out", str(out), "--json"])
+    rc = main(
+        [
+            "sim",
+            "learn",
+            "--world",
+            "park-straight",
+            "--terrains",
+            "asphalt,grass",
+            "--cycles",
+            "5",
+            "--rounds",
+            "2",
+            "--drive",
+            "manual",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     view = json.loads(capsys.readouterr().out)
     assert rc == 0 and view["state"] == "done", view["message"]
-    assert [(r["terrain"], r["round"], r["cycles"]) for r in view["rounds"]] == [("asphalt", 1, 5), ("asphalt", 2, 5), ("grass", 1, 5), ("grass", 2, 5)]
+    assert [(r["terrain"], r["round"], r["cycles"]) for r in view["rounds"]] == [
+        ("asphalt", 1, 5),
+        ("asphalt", 2, 5),
+        ("grass", 1, 5),
+        ("grass", 2, 5),
+    ]
     assert all(r["on_terrain_by_ground_truth"] == 5 for r in view["rounds"])
     assert view["collected"] == {"asphalt": 10, "grass": 10} and (out / "terrain_model.skops").is_file()
     assert len(list(out.glob("*.jsonl"))) == 4

@@ -37,10 +37,12 @@ def test_installed_packages_cover_the_distribution():
 
 def test_commands_use_the_real_console_script():
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    cmd = re.search(r'^CMD \[(.*)\]$', DOCKERFILE, re.M).group(1)
+    m = re.search(r"^CMD \[(.*)\]$", DOCKERFILE, re.M)
+    assert m, "no CMD line"
+    cmd = m.group(1)
     argv = [a.strip().strip('"') for a in cmd.split(",")]
     assert argv[0] in scripts and argv[1] == "serve"
-    for m in re.finditer(r'command: \[(.*)\]', COMPOSE):
+    for m in re.finditer(r"command: \[(.*)\]", COMPOSE):
         argv = [a.strip().strip('"') for a in m.group(1).split(",")]
         assert argv[0] in scripts and argv[1] == "serve"
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from server.config.settings import BusSettings, Settings
+from server.robot.ax12.bus import BusHealth
 from server.robot.ax12.emulator import BusEmulator
 from server.robot.hardware import HardwareBackend
 from server.robot.interfaces import Camera, ServoBus, ServoBusError
@@ -59,7 +60,7 @@ def test_open_read_health_ok(emu):
 
 
 def test_a_vanished_servo_makes_it_stand_then_a_second_leg_torques_off(emu):
-    seen = []
+    seen: list[BusHealth] = []
     with HardwareBackend.open(settings(), emu.device, on_fault=seen.append) as hw:
         assert hw.health() == "ok"
         emu.vanish(LF_FEMUR)
@@ -108,9 +109,9 @@ def test_error_byte_overload_is_a_fault_naming_the_servo():
 
 def test_with_a_camera(tmp_path):
     p = tmp_path / "road.avi"
-    w = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 20.0, (64, 48))
+    w = cv2.VideoWriter(str(p), cv2.VideoWriter.fourcc(*"MJPG"), 20.0, (64, 48))
     assert w.isOpened()
-    for i in range(10):
+    for _ in range(10):
         w.write(np.full((48, 64, 3), (0, 255, 0), np.uint8))
     w.release()
     with BusEmulator() as e:
@@ -139,19 +140,19 @@ def test_torque_off_stays_off_while_goals_keep_coming():
     from server.robot.ax12 import protocol as ax
 
     with BusEmulator() as e, HardwareBackend.open(settings(), e.device) as hw:
-        goals = {sid: 512 for sid in SERVO_IDS}
+        goals = dict.fromkeys(SERVO_IDS, 512)
         hw.bus.sync_write_goals(goals)
         hw.bus.read_present([1])  # a READ after the broadcast: the emulator has handled it
         assert e.read_table(LM_TIBIA, ax.TORQUE_ENABLE) == 1
         hw.bus.set_torque(False)
         for _ in range(5):
-            hw.bus.sync_write_goals({sid: 600 for sid in SERVO_IDS})
+            hw.bus.sync_write_goals(dict.fromkeys(SERVO_IDS, 600))
         hw.bus.read_present([1])
         assert all(e.read_table(sid, ax.TORQUE_ENABLE) == 0 for sid in SERVO_IDS)
         assert e.read_table(LM_TIBIA, ax.GOAL_POSITION, 2) == 512
         assert hw.bus.dropped_goal_writes == 5
         hw.bus.set_torque(True)  # the operator turns it on again: goals flow
-        hw.bus.sync_write_goals({sid: 600 for sid in SERVO_IDS})
+        hw.bus.sync_write_goals(dict.fromkeys(SERVO_IDS, 600))
         hw.bus.read_present([1])
         assert e.read_table(LM_TIBIA, ax.GOAL_POSITION, 2) == 600
 

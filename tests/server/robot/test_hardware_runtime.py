@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 import pytest
+from test_sim_bus import SimBusProcess
 
 from server.config.settings import BusSettings, Settings
-from server.robot.hardware import HardwareBackend, runtime_for_serial
+from server.robot.hardware import runtime_for_serial
 from server.robot.sim.realtime import RealtimeSim, sim_bus_emulator
 from server.robot.sim.simulator import SimRobot
 from server.robot.sim.world import load_world
-from test_sim_bus import SimBusProcess
 
 RF_FEMUR, LR_FEMUR = 4, 9
 
@@ -137,8 +137,8 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
     import os
     import queue
     import subprocess
-    import threading
     import sys
+    import threading
     import urllib.request
 
     from test_sim_bus import ROOT
@@ -148,13 +148,36 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
     try:
         env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1", HEXROAD_BUS__TIMEOUT_S="0.03")
         serve = subprocess.Popen(
-            [sys.executable, "-m", "server.cli.main", "serve", "--serial", bus.device, "--port", "0", "--no-dashboard",
-             "--no-rerun", "--seconds", "120"],
-            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-m",
+                "server.cli.main",
+                "serve",
+                "--serial",
+                bus.device,
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--no-rerun",
+                "--seconds",
+                "120",
+            ],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         # a reader thread, not select(): select on a text pipe misses lines already in its buffer
         lines: queue.Queue = queue.Queue()
-        threading.Thread(target=lambda: [lines.put(x) for x in serve.stdout], daemon=True).start()
+        out = serve.stdout
+        assert out is not None
+
+        def pump() -> None:
+            for x in out:
+                lines.put(x)
+
+        threading.Thread(target=pump, daemon=True).start()
         rest = None
         t0 = time.monotonic()
         while rest is None and time.monotonic() - t0 < 90:
@@ -166,14 +189,17 @@ def test_hexroad_serve_serial_walks_the_simulated_robot():
                 continue
             if line.strip().startswith("REST"):
                 rest = line.split()[1]
+        assert serve.stderr is not None
         assert rest, serve.stderr.read() if serve.poll() is not None else "no REST line"
         info = json.load(urllib.request.urlopen(f"{rest.rstrip('/')}/api/info", timeout=5))
         assert info["backend"] == "serial"
-        urllib.request.urlopen(urllib.request.Request(f"{rest.rstrip('/')}/api/start", method="POST", data=b""), timeout=5)
+        urllib.request.urlopen(
+            urllib.request.Request(f"{rest.rstrip('/')}/api/start", method="POST", data=b""), timeout=5
+        )
         time.sleep(9.0)
         status = json.load(urllib.request.urlopen(f"{rest.rstrip('/')}/api/status", timeout=5))
         serve.send_signal(signal.SIGTERM)
-        out, err = serve.communicate(timeout=30)
+        _out, err = serve.communicate(timeout=30)
         assert serve.returncode == 0, err
         summary = bus.stop(signal.SIGTERM)
     finally:

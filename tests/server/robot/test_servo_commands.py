@@ -7,12 +7,12 @@ import time
 
 import pytest
 
-from server.cli.main import main
 from server.cli import servo as servo_cmd
+from server.cli.main import main
 from server.config.settings import BusSettings, Settings
 from server.robot.ax12 import protocol as ax
-from server.robot.ax12.emulator import BusEmulator
 from server.robot.ax12.bus import AX12Port
+from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend
 
 
 @pytest.fixture
@@ -65,6 +65,7 @@ def test_calibrate_records_neutral_and_direction(tmp_path):
     ids = BusSettings().servo_ids
     with BusEmulator() as e:
         b = e.backend
+        assert isinstance(b, FirstOrderBackend)
         neutral = {sid: 500 + sid for sid in ids}
         sign = {sid: (-1 if sid % 2 == 0 else 1) for sid in ids}  # right side mirrored
         steps = []
@@ -86,7 +87,7 @@ def test_calibrate_records_neutral_and_direction(tmp_path):
             servo_cmd.calibrate(port, ids, ask)
         port.close()
     out = tmp_path / "robot.toml"
-    out.write_text('[gait]\ntick_hz = 40.0\n\n[bus]\nbaud = 1000000\n')
+    out.write_text("[gait]\ntick_hz = 40.0\n\n[bus]\nbaud = 1000000\n")
     servo_cmd.save_calibration(out, got_n, got_d, "/dev/ttyUSB0")
     s = Settings.load(out)
     assert s.bus.neutral_ticks == got_n and s.bus.direction == got_d and s.bus.port == "/dev/ttyUSB0"
@@ -117,13 +118,17 @@ def test_bench_bus_reports_rates(capsys):
 
 
 def test_emulate_prints_its_device_and_serves_it():
-    p = subprocess.Popen([sys.executable, "-m", "server.cli.main", "servo", "emulate", "--ids", "1-3", "--seconds", "20"],
-                         stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "servo", "emulate", "--ids", "1-3", "--seconds", "20"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert p.stdout is not None
     try:
         dev = p.stdout.readline().strip()
         assert dev.startswith("/dev/pts/")
         port = AX12Port(dev, timeout_s=0.02)
-        assert port.scan(range(0, 6)) == {1: 12, 2: 12, 3: 12}
+        assert port.scan(range(6)) == {1: 12, 2: 12, 3: 12}
         port.close()
     finally:
         p.terminate()
@@ -139,6 +144,9 @@ def test_parse_ids():
 def test_dump_toml_round_trips():
     import tomllib
 
-    data = {"title": "x", "bus": {"port": "/dev/ttyUSB0", "direction": [1, -1], "baud": 1000000, "ok": True},
-            "sim": {"timestep_s": 0.002, "inner": {"a": 1}}}
+    data = {
+        "title": "x",
+        "bus": {"port": "/dev/ttyUSB0", "direction": [1, -1], "baud": 1000000, "ok": True},
+        "sim": {"timestep_s": 0.002, "inner": {"a": 1}},
+    }
     assert tomllib.loads(servo_cmd.dump_toml(data)) == data

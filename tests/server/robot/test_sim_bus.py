@@ -89,11 +89,13 @@ def test_locked_bus_from_other_threads(robot):
         def gait() -> None:
             try:
                 for k in range(100):
-                    bus.sync_write_goals({sid: g + (20 if sid == LF_FEMUR and k >= 50 else 0) for sid, g in goals.items()})
+                    bus.sync_write_goals(
+                        {sid: g + (20 if sid == LF_FEMUR and k >= 50 else 0) for sid, g in goals.items()}
+                    )
                     r = bus.read_present(list(SERVO_IDS))
                     assert set(r) == set(SERVO_IDS)
                     time.sleep(0.01)
-            except BaseException as e:  # noqa: BLE001
+            except BaseException as e:
                 errors.append(e)
 
         threads = [threading.Thread(target=gait) for _ in range(2)]
@@ -124,19 +126,28 @@ class SimBusProcess:
 
     def __init__(self, *args: str, start_timeout: float = 90.0):
         env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-m", "server.cli.main", "sim", "bus", *args], cwd=ROOT, env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "server.cli.main", "sim", "bus", *args],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.device = self._line(start_timeout)
         if not self.device.startswith("/dev/"):
             self.proc.kill()
+            assert self.proc.stderr is not None
             raise AssertionError(f"sim bus did not print a device: {self.device!r} {self.proc.stderr.read()}")
 
     def _line(self, timeout: float) -> str:
-        r, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        out = self.proc.stdout
+        assert out is not None
+        r, _, _ = select.select([out], [], [], timeout)
         if not r:
             self.proc.kill()
             raise AssertionError(f"sim bus printed nothing in {timeout} s")
-        return self.proc.stdout.readline().strip()
+        return out.readline().strip()
 
     def stop(self, sig: int = signal.SIGTERM) -> dict:
         self.proc.send_signal(sig)
@@ -205,7 +216,7 @@ def test_driver_over_sim_bus_follows_the_physics(sim_bus):
         assert abs(e_air) <= 4 and abs(l_air) < 0.75 * abs(l_stance), (e_air, l_air, l_stance)
         assert np.sign(e_air) != np.sign(e_stance)
         # the middle leg's femur takes over part of the weight
-        e_mid, l_mid = _mean(bus, LM_FEMUR, goals[LM_FEMUR])
+        _e_mid, l_mid = _mean(bus, LM_FEMUR, goals[LM_FEMUR])
         assert abs(l_mid) > abs(l_stance), (l_mid, l_stance)
         assert bus.health().ok  # (timeouts retried on a loaded machine are fine)
     finally:

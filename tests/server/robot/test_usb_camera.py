@@ -10,7 +10,7 @@ from server.robot.camera import OpenCVCamera, parse_source
 
 
 def write_video(path, n=10, size=(64, 48), fps=20.0, colour=(0, 0, 255)):
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, size)
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), fps, size)
     assert w.isOpened(), "OpenCV cannot write MJPG/AVI here"
     for i in range(n):
         img = np.zeros((size[1], size[0], 3), np.uint8)
@@ -58,7 +58,8 @@ def test_vanishing_path_gives_no_frame_then_reconnects(tmp_path):
         assert wait_for(lambda: cam.latest() is None, timeout=5.0)
         st = cam.status()
         assert not st.connected and st.error and "no such" in st.error
-        assert cam.latest_any() is not None and cam.status().age_s > 0.3
+        age = cam.status().age_s
+        assert cam.latest_any() is not None and age is not None and age > 0.3
         write_video(p, n=6, fps=20.0)  # plugged back in
         assert wait_for(cam.latest, timeout=5.0) is not None
         assert cam.status().reconnects >= 1 and cam.status().connected

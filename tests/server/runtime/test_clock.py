@@ -6,7 +6,7 @@ from server.runtime.clock import LiveClock, LockstepClock
 
 
 def test_lockstep_interleaves_loops_in_deadline_order_and_steps_the_sim_to_each_deadline():
-    stepped = []
+    stepped: list[float] = []
     clock = LockstepClock(stepped.append)
     log = []
 
@@ -28,13 +28,13 @@ def test_lockstep_interleaves_loops_in_deadline_order_and_steps_the_sim_to_each_
     assert times == sorted(times)
     # at t = 0.1 both are due: the gait registered its wait first at every step, so ties keep order
     assert (0.1, "vision") in log and (0.1, "gait") in log
-    assert [round(t, 6) for t in stepped] == sorted(set(round(t, 6) for t in stepped))
+    assert [round(t, 6) for t in stepped] == sorted({round(t, 6) for t in stepped})
     assert round(stepped[-1], 6) == 0.2  # the vision loop's last deadline
 
 
 def test_lockstep_time_stands_still_while_a_loop_is_busy():
     clock = LockstepClock(lambda t: None)
-    seen = []
+    seen: list[float | tuple[str, float]] = []
 
     async def busy():
         try:

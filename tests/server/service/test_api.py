@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from fastapi.testclient import TestClient
 from fake_runtime import FakeRuntime
+from fastapi.testclient import TestClient
 
 from server.service.api import create_app, teleop_limits
 
@@ -26,14 +26,33 @@ def client(rt):
 
 
 def _state(rt):
-    return (rt.mode, rt.controller, rt.running, rt.teleop_cmd, tuple(rt.pose), dict(rt.faults), rt.model_path, rt.settings.model_dump())
+    return (
+        rt.mode,
+        rt.controller,
+        rt.running,
+        rt.teleop_cmd,
+        tuple(rt.pose),
+        dict(rt.faults),
+        rt.model_path,
+        rt.settings.model_dump(),
+    )
 
 
 def test_status_has_the_required_fields(client, rt):
     r = client.get("/api/status")
     assert r.status_code == 200
     s = r.json()
-    for k in ("mode", "running", "active_controller", "terrain", "image_quality", "steering", "pose", "gait_cycle", "true_terrain"):
+    for k in (
+        "mode",
+        "running",
+        "active_controller",
+        "terrain",
+        "image_quality",
+        "steering",
+        "pose",
+        "gait_cycle",
+        "true_terrain",
+    ):
         assert k in s
     assert s["mode"] == "idle" and s["running"] is False
 
@@ -84,7 +103,9 @@ def test_teleop_bad_input_is_422_naming_the_field(client, rt, body, field):
 
 def test_nan_speed_rejected(client, rt):
     before = _state(rt)
-    r = client.post("/api/teleop", content=b'{"speed": NaN, "turn_rate": 0}', headers={"Content-Type": "application/json"})
+    r = client.post(
+        "/api/teleop", content=b'{"speed": NaN, "turn_rate": 0}', headers={"Content-Type": "application/json"}
+    )
     assert r.status_code == 422 and _state(rt) == before
 
 
@@ -174,7 +195,11 @@ def test_terrain_model_path_upload_and_corrupt(client, rt, tmp_path):
     r = client.post("/api/terrain-model", json={"file": "x"})
     assert r.status_code == 422 and r.json()["detail"].startswith(("path:", "file:"))
     # upload
-    r = client.post("/api/terrain-model", content=b"PK\x03\x04 uploaded", headers={"Content-Type": "application/octet-stream", "X-Filename": "up.skops"})
+    r = client.post(
+        "/api/terrain-model",
+        content=b"PK\x03\x04 uploaded",
+        headers={"Content-Type": "application/octet-stream", "X-Filename": "up.skops"},
+    )
     assert r.status_code == 200, r.text
     assert rt.model_path.endswith("up.skops")
     kept = rt.model_path
@@ -208,7 +233,7 @@ def test_websocket_stream(client, rt):
 
 
 def test_fault_kinds_match_the_simulated_camera():
-    from server.service.api import FAULT_KINDS
     from server.robot.sim.camera import FAULTS
+    from server.service.api import FAULT_KINDS
 
     assert set(FAULT_KINDS) == set(FAULTS)

@@ -7,15 +7,15 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from server.service.api import create_app
 from server.runtime.supervisor import Runtime
+from server.service.api import create_app
 
 
 @pytest.fixture()
 def client():
     rt = Runtime.for_sim("park-straight", lockstep=True, seed=1, camera=False)
     with TestClient(create_app(rt)) as c:
-        c.rt = rt
+        c.rt = rt  # type: ignore[attr-defined]  # the tests reach the runtime through the client
         yield c
     rt.backend.close()
 
@@ -23,7 +23,10 @@ def client():
 def test_start_state_and_steps(client, tmp_path):
     assert client.get("/api/learning").json() == {"state": None}
     client.rt.settings.learning.out_root = str(tmp_path)
-    r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass-asphalt"], "cycles": 8, "drive": "manual", "out": "s"})
+    r = client.post(
+        "/api/learning/start",
+        json={"terrains": ["asphalt", "grass-asphalt"], "cycles": 8, "drive": "manual", "out": "s"},
+    )
     assert r.status_code == 200, r.text
     v = r.json()["learning"]
     assert v["state"] == "place" and v["terrain"] == "asphalt" and v["cycles"] == 8 and v["drive"] == "manual"

@@ -41,8 +41,21 @@ def _wait(pred, timeout: float, what: str):
 def test_serve_start_status_stop_bad_input_sigterm(tmp_path):
     rec = tmp_path / "run.rrd"
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
-    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--port", "0", "--no-dashboard", "--rerun-port", "0", "--record", str(rec)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli.main",
+        "serve",
+        "--port",
+        "0",
+        "--no-dashboard",
+        "--rerun-port",
+        "0",
+        "--record",
+        str(rec),
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None
     rest = None
     lines = []
     try:
@@ -87,5 +100,10 @@ def test_serve_start_status_stop_bad_input_sigterm(tmp_path):
             proc.kill()
             out, _ = proc.communicate()
     assert proc.returncode == 0, out[-2000:]
-    r = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rec)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr

@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 from perception.terrain.synthetic import synthetic_cycle
 from server.cli.main import main
@@ -21,8 +20,8 @@ def make(d, counts, seed=0, session="s"):
 
 
 def test_train_then_eval_json(tmp_path, capsys):
-    make(tmp_path / "train", {lab: 12 for lab in PARK})
-    make(tmp_path / "test", {lab: 6 for lab in PARK}, seed=1)
+    make(tmp_path / "train", dict.fromkeys(PARK, 12))
+    make(tmp_path / "test", dict.fromkeys(PARK, 6), seed=1)
     model = tmp_path / "m.skops"
     assert main(["terrain", "train", str(tmp_path / "train"), "--cv", "2", "--out", str(model), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -38,7 +37,7 @@ def test_train_then_eval_json(tmp_path, capsys):
 
 
 def test_eval_reports_accuracy_by_turn_rate_when_the_cycles_turn(tmp_path, capsys):
-    make(tmp_path / "train", {lab: 12 for lab in PARK})
+    make(tmp_path / "train", dict.fromkeys(PARK, 12))
     model = tmp_path / "m.skops"
     assert main(["terrain", "train", str(tmp_path / "train"), "--out", str(model)]) == 0
     capsys.readouterr()
@@ -51,7 +50,12 @@ def test_eval_reports_accuracy_by_turn_rate_when_the_cycles_turn(tmp_path, capsy
     capsys.readouterr()
     assert main(["terrain", "eval", str(model), str(tmp_path / "turn"), "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["by_turn"]
-    assert [(r["lo_rad_s"], r["n"]) for r in rows] == [(0.0, 2), (0.02, 3), (0.07, 1), (0.13, 1)]  # |turn|, bins [lo, hi)
+    assert [(r["lo_rad_s"], r["n"]) for r in rows] == [
+        (0.0, 2),
+        (0.02, 3),
+        (0.07, 1),
+        (0.13, 1),
+    ]  # |turn|, bins [lo, hi)
     assert main(["terrain", "eval", str(model), str(tmp_path / "turn")]) == 0
     assert "accuracy by |turn rate|" in capsys.readouterr().out
 
@@ -77,7 +81,9 @@ def test_train_reports_truncated_record_and_goes_on(tmp_path, capsys):
     f = tmp_path / "d" / "s.jsonl"
     with open(f, "a") as fh:
         fh.write('{"format": "hexroad-terrain-cy')
-    assert main(["terrain", "train", str(tmp_path / "d"), "--cv", "0", "--out", str(tmp_path / "m.skops"), "--json"]) == 0
+    assert (
+        main(["terrain", "train", str(tmp_path / "d"), "--cv", "0", "--out", str(tmp_path / "m.skops"), "--json"]) == 0
+    )
     cap = capsys.readouterr()
     assert "s.jsonl:13: skipped: truncated last record" in cap.err
     assert json.loads(cap.out)["n_cycles"] == 12

@@ -77,9 +77,9 @@ def test_stations_put_the_feet_where_their_name_says():
 def test_station_pose_follows_a_curved_road():
     world = load_world("park-curved")
     for arc in (1.0, 7.5, 15.0):
-        x, y, h = road_point(world, arc)
+        _x, _y, h = road_point(world, arc)
         px, py, ph = station_pose(world, Station("left", arc, 0.8, 5.0))
-        lateral, _, heading = world.road_frame(np.array([[px, py]]))
+        lateral, _, _heading = world.road_frame(np.array([[px, py]]))
         assert lateral[0] == pytest.approx(0.8, abs=0.02)
         assert ph == pytest.approx(np.rad2deg(h) + 5.0)
 
@@ -89,15 +89,37 @@ def test_collect_small_dataset_labels_match_ground_truth(tmp_path, capsys):
     """Two cycles per station on park-straight via the command line (≈ 10-20 s)."""
     out = tmp_path / "ds"
     rc = main(
-        ["terrain", "collect", "--world", "park-straight", "--cycles", "10", "--out", str(out), "--seed", "3",
-         "--episode-cycles", "2", "--session", "t", "--json", "--no-progress"]
+        [
+            "terrain",
+            "collect",
+            "--world",
+            "park-straight",
+            "--cycles",
+            "10",
+            "--out",
+            str(out),
+            "--seed",
+            "3",
+            "--episode-cycles",
+            "2",
+            "--session",
+            "t",
+            "--json",
+            "--no-progress",
+        ]
     )
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["kept_total"] == 10 and summary["dataset"] == str(out / "t.jsonl")
     ds = read_dataset(out)
     assert len(ds.records) == 10 and not ds.skipped
-    expected = {"road": "asphalt", "left": "grass", "right": "dirt", "left_off": "grass-asphalt", "right_off": "asphalt-dirt"}
+    expected = {
+        "road": "asphalt",
+        "left": "grass",
+        "right": "dirt",
+        "left_off": "grass-asphalt",
+        "right_off": "asphalt-dirt",
+    }
     seen = set()
     for rec in ds.records:
         m = rec.meta

@@ -26,8 +26,20 @@ def test_default_model_is_shipped_small_and_loads():
     assert {"asphalt", "wood"} <= model.class_map.road
     assert model.class_map.generic("gravel") == "Off"  # grey like the road, but off it
     subs = set(model.sub_labels)
-    for lab in ("asphalt", "grass", "dirt", "grass-asphalt", "asphalt-dirt", "gravel", "gravel-asphalt",
-                "asphalt-grass", "wood", "pillows", "pillows-wood", "wood-pillows"):
+    for lab in (
+        "asphalt",
+        "grass",
+        "dirt",
+        "grass-asphalt",
+        "asphalt-dirt",
+        "gravel",
+        "gravel-asphalt",
+        "asphalt-grass",
+        "wood",
+        "pillows",
+        "pillows-wood",
+        "wood-pillows",
+    ):
         assert lab in subs, lab
     assert model.metadata["cv_accuracy"] >= 0.962
 
@@ -35,9 +47,9 @@ def test_default_model_is_shipped_small_and_loads():
 def walk_and_classify(world_name: str, side: int, from_edge_m: float, cycles: int = 5) -> tuple[list[str], list[str]]:
     """Walk straight along the road, the body axis ``from_edge_m`` beyond the road edge on ``side``
     (+1 left, -1 right; 0: on the centre line)."""
-    from server.runtime.lockstep import LockstepWalker
     from server.robot.sim.simulator import SimRobot
     from server.robot.sim.world import load_world
+    from server.runtime.lockstep import LockstepWalker
     from server.terrain.collect import Station, station_pose
 
     settings = Settings()

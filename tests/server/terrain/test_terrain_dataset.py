@@ -1,5 +1,6 @@
 """Terrain dataset files: round trip, crash safety (kill -9), bad input, model files."""
 
+import itertools
 import json
 import os
 import signal
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from perception.terrain import classifier as C
-from perception.terrain.dataset import DatasetError, RECORD_FORMAT
+from perception.terrain.dataset import RECORD_FORMAT, DatasetError
 from perception.terrain.features import FEATURE_VERSION, cycle_features
 from perception.terrain.synthetic import synthetic_cycle
 from server.terrain.dataset import DatasetWriter, load_features, load_model, read_dataset, save_model
@@ -40,18 +41,22 @@ def test_round_trip(tmp_path):
         assert rec.turn_rad_s == pytest.approx(c.turn_rad_s)
         np.testing.assert_array_equal(rec.t, t)
         np.testing.assert_array_equal(rec.phase, ph)
-        rt, rph, rerr = rec.errors()
+        _rt, _rph, rerr = rec.errors()
         np.testing.assert_array_equal(np.isnan(rerr), np.isnan(err))
         np.testing.assert_allclose(rerr, err, equal_nan=True)
         assert rec.features() == pytest.approx(cycle_features(c))
     # an open format: any JSON reader sees the fields
     first = json.loads(path.read_text().splitlines()[0])
-    assert first["format"] == RECORD_FORMAT and first["label"] == "asphalt" and None in sum(first["present"], [])
+    assert (
+        first["format"] == RECORD_FORMAT
+        and first["label"] == "asphalt"
+        and None in itertools.chain.from_iterable(first["present"])
+    )
 
 
 def test_writer_never_appends_to_an_old_file(tmp_path):
     write_some(tmp_path, ["asphalt"])
-    with pytest.raises(FileExistsError, match="s1.jsonl"):
+    with pytest.raises(FileExistsError, match=r"s1.jsonl"):
         DatasetWriter(tmp_path, world="w", session="s1")
     with pytest.raises(ValueError, match="session name"):
         DatasetWriter(tmp_path, world="w", session="../evil")
@@ -129,7 +134,7 @@ def test_cycle_without_enough_reads_names_file_and_line(tmp_path):
 
 
 def test_empty_or_missing_dataset(tmp_path):
-    with pytest.raises(DatasetError, match="no .jsonl dataset files"):
+    with pytest.raises(DatasetError, match=r"no .jsonl dataset files"):
         read_dataset(tmp_path)
     with pytest.raises(DatasetError, match="no such dataset"):
         read_dataset(tmp_path / "nope")
@@ -144,7 +149,8 @@ WRITER = textwrap.dedent(
     w = DatasetWriter(sys.argv[1], world="w", session="crash")
     i = 0
     while True:
-        w.write(synthetic_cycle("asphalt" if i % 2 else "grass", rng, index=i, bus_hz=400), "asphalt" if i % 2 else "grass")
+        label = "asphalt" if i % 2 else "grass"
+        w.write(synthetic_cycle(label, rng, index=i, bus_hz=400), label)
         i += 1
         print(i, flush=True)
     """
@@ -170,7 +176,10 @@ PARTIAL = textwrap.dedent(
 
 def _child(script, d):
     return subprocess.Popen(
-        [sys.executable, "-c", script, str(d)], cwd=REPO, stdout=subprocess.PIPE, text=True,
+        [sys.executable, "-c", script, str(d)],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
         env={**os.environ, "PYTHONPATH": str(REPO)},
     )
 

@@ -36,6 +36,7 @@ def test_detect_intrinsic_auto_writes_masks_and_json(images, tmp_path, capsys):
         assert abs(row["theta_deg"] - true_theta_deg()) < 3  # RGB conversion at the boundary
         assert rows[0]["theta_deg"] == rows[1]["theta_deg"]  # one θ over all images
         m = cv2.imread(str(out / f"{p.stem}.png"), cv2.IMREAD_UNCHANGED)
+        assert m is not None
         assert m.shape == (480, 640) and set(np.unique(m)) <= {0, 255}
         assert row["path_length_rows"] > 200 and np.isfinite(row["omega"])
 
@@ -44,14 +45,17 @@ def test_detect_colour_and_fixed_theta_tau(images, tmp_path, capsys):
     out = str(tmp_path / "out")
     assert main(["detect", str(images[0]), "--method", "colour", "--out", out]) == 0
     assert lines(capsys)[0]["theta_deg"] is None
-    assert main(["detect", str(images[0]), "--method", "intrinsic", "--theta", "150", "--tau", "100", "--out", out]) == 0
+    assert (
+        main(["detect", str(images[0]), "--method", "intrinsic", "--theta", "150", "--tau", "100", "--out", out]) == 0
+    )
     assert lines(capsys)[0]["theta_deg"] == 150.0
 
 
 def test_detect_refuses_to_overwrite_its_input(images, tmp_path, capsys):
     assert main(["detect", str(images[0]), "--method", "colour", "--out", str(tmp_path)]) == 2
     assert "overwrite an input" in capsys.readouterr().err
-    assert cv2.imread(str(images[0])).shape == (480, 640, 3)
+    im = cv2.imread(str(images[0]))
+    assert im is not None and im.shape == (480, 640, 3)
 
 
 @pytest.mark.parametrize("kind", ["missing", "empty", "garbage", "grey"])

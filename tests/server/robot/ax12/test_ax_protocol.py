@@ -17,7 +17,11 @@ MANUAL_EXAMPLES = [
     ("PING ID 1", ax.ping(1), "FF FF 01 02 01 FB"),
     ("status of the ping, no error", ax.encode_status(1, 0), "FF FF 01 02 00 FC"),
     ("RESET ID 0", ax.reset(0), "FF FF 00 02 06 F7"),
-    ("REG_WRITE goal position 500 to ID 1", ax.reg_write(1, ax.GOAL_POSITION, ax.u16(500)), "FF FF 01 05 04 1E F4 01 E2"),
+    (
+        "REG_WRITE goal position 500 to ID 1",
+        ax.reg_write(1, ax.GOAL_POSITION, ax.u16(500)),
+        "FF FF 01 05 04 1E F4 01 E2",
+    ),
     ("ACTION (broadcast)", ax.action(), "FF FF FE 02 05 FA"),
     (
         "SYNC_WRITE position and speed of IDs 0..3",
@@ -81,7 +85,13 @@ def test_error_bits_decode_by_name():
     assert ax.decode_errors(0) == ()
     assert ax.decode_errors(0x24) == ("overheating", "overload")
     assert ax.decode_errors(0x7F) == (
-        "input_voltage", "angle_limit", "overheating", "range", "checksum", "overload", "instruction",
+        "input_voltage",
+        "angle_limit",
+        "overheating",
+        "range",
+        "checksum",
+        "overload",
+        "instruction",
     )
 
 

@@ -7,8 +7,8 @@ import dynamixel_sdk as dxl
 import pytest
 
 from server.robot.ax12 import protocol as ax
-from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend, ServoBackend, default_control_table
 from server.robot.ax12.bus import AX12Port
+from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend, ServoBackend, default_control_table
 
 
 @pytest.fixture
@@ -21,7 +21,7 @@ def sdk():
 
 
 def test_sdk_ping_read_write_sync_write(sdk):
-    e, port, ph = sdk
+    _e, port, ph = sdk
     model, res, err = ph.ping(port, 2)
     assert (model, res, err) == (12, dxl.COMM_SUCCESS, 0)
     _, res, _ = ph.ping(port, 9)
@@ -109,6 +109,7 @@ def test_overheating_trips_alarm_shutdown():
     with BusEmulator(ids=(1,)) as e:
         port = AX12Port(e.device, timeout_s=0.005)
         port.write(1, ax.TORQUE_ENABLE, bytes([1]))
+        assert isinstance(e.backend, FirstOrderBackend)
         e.backend.temperature_c[1] = 75  # limit 70
         st = port.read(1, ax.PRESENT_POSITION, 2)
         assert "overheating" in st.errors

@@ -7,8 +7,8 @@ import pytest
 
 from server.config.settings import BusSettings
 from server.robot.ax12 import protocol as ax
+from server.robot.ax12.bus import AX12Bus, AX12Port, BadPacket, BusHealth, NoAnswer, check_latency_timer
 from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend
-from server.robot.ax12.bus import AX12Bus, AX12Port, BadPacket, NoAnswer, check_latency_timer
 from server.robot.interfaces import ServoBusError
 
 FRONT = [1, 3, 5, 2, 4, 6]
@@ -30,7 +30,7 @@ def bus(emu):
 def test_scan_finds_exactly_the_servos_on_the_bus():
     with BusEmulator(ids=(1, 2, 7, 18)) as e:
         port = AX12Port(e.device, 1_000_000, timeout_s=0.02)
-        assert port.scan(range(0, 25)) == {1: 12, 2: 12, 7: 12, 18: 12}
+        assert port.scan(range(25)) == {1: 12, 2: 12, 7: 12, 18: 12}
         port.close()
 
 
@@ -39,7 +39,7 @@ def test_scan_at_the_wrong_baud_finds_nothing():
         if e._line_baud() is None:
             pytest.skip("this kernel does not report the pty's baud rate")
         port = AX12Port(e.device, 57_600, timeout_s=0.003)
-        assert port.scan(range(0, 5)) == {}
+        assert port.scan(range(5)) == {}
         port.close()
 
 
@@ -163,7 +163,7 @@ def test_timeout_is_bounded_by_timeout_and_retries(emu):
 
 
 def test_error_byte_overload_is_a_fault_and_the_servo_sheds_torque(emu):
-    seen = []
+    seen: list[BusHealth] = []
     bus = AX12Bus(emu.device, on_fault=seen.append)
     bus.set_torque(True)
     emu.backend.overloaded[2] = True
@@ -196,7 +196,7 @@ def test_status_read_round_robin_gives_voltage_and_temperature(emu, bus):
 
 
 def test_servo_vanishing_mid_walk_is_reported_and_the_robot_stands(emu):
-    events = []
+    events: list[BusHealth] = []
     bus = AX12Bus(emu.device, BusSettings(timeout_s=0.01), on_fault=events.append)
     bus.set_torque(True)
     t_vanish = None
@@ -215,10 +215,11 @@ def test_servo_vanishing_mid_walk_is_reported_and_the_robot_stands(emu):
             got_after.append(set(r))
         time.sleep(0.005)
     h = bus.health()
+    assert t_vanish is not None
     assert h.action == "stand" and h.since is not None and h.since >= t_vanish
     (f,) = h.faults
     assert (f.servo_id, f.error, f.active) == (4, "no_answer", True)
-    assert t_vanish <= f.since < t_vanish + 0.2
+    assert f.since is not None and t_vanish <= f.since < t_vanish + 0.2
     assert all(s == {1, 3, 5, 2, 6} for s in got_after)  # the others keep being read
     assert len(events) == 1 and events[0].faults[0].servo_id == 4
     # the dead servo is probed once a second, not timed out every tick (that would cost 3 x 10 ms)

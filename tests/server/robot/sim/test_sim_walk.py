@@ -13,9 +13,9 @@ import pytest
 from perception.records import FEMUR, TIBIA, TRIPLE_A, TRIPLE_B, joint
 from server.cli.main import main
 from server.config.settings import Settings
-from server.runtime.lockstep import LockstepWalker
 from server.robot.sim.simulator import SimRobot
 from server.robot.sim.world import load_world
+from server.runtime.lockstep import LockstepWalker
 
 SPEED = Settings().gait.default_speed_m_s
 
@@ -79,7 +79,7 @@ def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_
     hw = load_world("park-gravel").half_width
     w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0))
     g, robot = w.gait, w.robot
-    prev = [None]
+    prev: list[int | None] = [None]
     ends = []  # (lowered triple, foot contacts) at the end of each D phase
 
     def on_tick(out):
@@ -113,7 +113,7 @@ def test_front_leg_errors_differ_between_asphalt_grass_dirt_and_the_borders():
         per = []
         for c in w.cycles[1:]:  # the first cycle starts from the standing pose
             assert c.meta["sub_terrain"] == name
-            t, ph, err = c.arrays(joints)
+            _t, ph, err = c.arrays(joints)
             per.append([err[ph == p].mean(axis=0) for p in range(8)])
         assert len(per) >= 3
         stats[name] = np.array(per)  # (cycles, 8 phases, 4 joints)

@@ -38,7 +38,12 @@ def test_the_shipped_worlds_load():
 
 def test_ground_truth_queries_on_park_straight():
     w = load_world("park-straight")  # road y in [-1, 1], grass left, dirt right
-    assert w.terrain_at(np.array([[1.0, 0.0], [1.0, 0.9], [1.0, 1.1], [1.0, -1.1]])) == ["asphalt", "asphalt", "grass", "dirt"]
+    assert w.terrain_at(np.array([[1.0, 0.0], [1.0, 0.9], [1.0, 1.1], [1.0, -1.1]])) == [
+        "asphalt",
+        "asphalt",
+        "grass",
+        "dirt",
+    ]
     lateral, arc, heading = w.road_frame(np.array([[2.0, 0.3]]))
     assert lateral[0] == pytest.approx(0.3) and arc[0] == pytest.approx(5.0) and heading[0] == pytest.approx(0.0)
     gravel = load_world("park-gravel")
@@ -90,7 +95,9 @@ def test_bad_world_files_name_the_field_and_the_file(tmp_path, old, new, field, 
 
 
 @pytest.mark.parametrize("old, new, field, msg", BAD, ids=[b[2] for b in BAD])
-def test_hexroad_sim_walk_with_a_bad_world_prints_one_line_and_exits_2(tmp_path, capsys, monkeypatch, old, new, field, msg):
+def test_hexroad_sim_walk_with_a_bad_world_prints_one_line_and_exits_2(
+    tmp_path, capsys, monkeypatch, old, new, field, msg
+):
     from server.cli.main import main
 
     monkeypatch.delenv("HEXROAD_DEBUG", raising=False)
@@ -108,7 +115,11 @@ def test_the_console_script_shows_no_traceback(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "HEXROAD_DEBUG"}
     r = subprocess.run(
         [sys.executable, "-m", "server.cli.main", "sim", "walk", "--world", str(p), "--seconds", "1"],
-        capture_output=True, text=True, cwd=REPO, env=env, timeout=120,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=120,
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip() == f"hexroad: error: {p}: road.width_m: Input should be greater than 0"
@@ -120,7 +131,7 @@ def test_unknown_world_name_lists_the_shipped_ones():
 
 
 def test_unknown_keys_are_refused():
-    with pytest.raises(WorldError, match="road.colour"):
+    with pytest.raises(WorldError, match=r"road.colour"):
         world_from_dict({"road": {"points": [[0, 0], [1, 0]], "colour": "red"}})
 
 
