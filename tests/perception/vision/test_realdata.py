@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from vision_roads import evaluate, roads_dir
 
-pytestmark = pytest.mark.realdata
+# evaluate() over the whole data set once: under xdist the module stays on one worker.
+pytestmark = [pytest.mark.realdata, pytest.mark.xdist_group("realdata")]
 
 ROADS = roads_dir()
 

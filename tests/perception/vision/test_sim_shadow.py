@@ -22,6 +22,9 @@ from server.config.settings import Settings  # noqa: E402
 from server.runtime.supervisor import SIM_THETA_DEG  # noqa: E402
 from server.vision.facade import Vision  # noqa: E402
 
+# The shadow_frame fixture renders the whole road once: under xdist the module stays on one worker.
+pytestmark = pytest.mark.xdist_group("sim_shadow")
+
 
 def road_truth(robot, world, width, height, ground_z):
     """bool (H, W): the pixel's ray meets the ground plane z = ground_z on the road."""
