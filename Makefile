@@ -30,6 +30,7 @@ lint: install
 	$(BIN)/mypy
 
 # Both cores; --dist loadgroup hands tests out one by one (the closed-loop simulator tests take
-# minutes each, so file-level scheduling would leave a core idle) and keeps each xdist_group on one worker.
+# minutes each, so file-level scheduling would leave a core idle) and keeps each xdist_group on one
+# worker; tests/conftest.py puts the slow modules first so the long runs start at once.
 test: system-deps install lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
