@@ -30,9 +30,9 @@ which ones were.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Sequence
 
 from perception.terrain.classes import ClassMap, TerrainClass
 
@@ -72,7 +72,9 @@ class LearningPlan:
             if not isinstance(t, str) or not t.strip() or len(parts) > 2 or not all(p.strip() for p in parts):
                 raise LearningError(f"terrains: {t!r} is neither 'terrain' nor 'left-right' (Table 5.1 naming)")
             if not re.fullmatch(r"[A-Za-z0-9_.+]+(-[A-Za-z0-9_.+]+)?", t):
-                raise LearningError(f"terrains: {t!r}: use letters, digits and _ . + in a terrain's name (it names the dataset files)")
+                raise LearningError(
+                    f"terrains: {t!r}: use letters, digits and _ . + in a terrain's name (it names the dataset files)"
+                )
         dup = sorted({t for t in terrains if terrains.count(t) > 1})
         if dup:
             raise LearningError(f"terrains: {', '.join(dup)} listed twice")
@@ -109,7 +111,7 @@ class LearningWizard:
     message: str = ""
 
     def __post_init__(self) -> None:
-        self.collected = {t: 0 for t in self.plan.terrains}
+        self.collected = dict.fromkeys(self.plan.terrains, 0)
         self.message = self._place_message()
 
     # -- what the runtime asks ---------------------------------------------------------------------
@@ -199,9 +201,8 @@ class LearningWizard:
         if self.in_round >= self.plan.cycles:
             self.state = LearningState.ASK
             last = self.terrain_index == len(self.plan.terrains) - 1
-            self.message = (
-                f"{self.in_round} cycles of {self.terrain} collected: repeat, more, or "
-                + ("go on to training" if last else f"go on to {self.plan.terrains[self.terrain_index + 1]}")
+            self.message = f"{self.in_round} cycles of {self.terrain} collected: repeat, more, or " + (
+                "go on to training" if last else f"go on to {self.plan.terrains[self.terrain_index + 1]}"
             )
 
     def to_dict(self) -> dict:
@@ -220,7 +221,9 @@ class LearningWizard:
         }
 
     def _place_message(self) -> str:
-        return f"place the robot on {self.terrain} ({self.terrain_index + 1} of {len(self.plan.terrains)}), then confirm"
+        return (
+            f"place the robot on {self.terrain} ({self.terrain_index + 1} of {len(self.plan.terrains)}), then confirm"
+        )
 
     def _need(self, state: LearningState, what: str) -> None:
         if self.state is not state:

@@ -44,8 +44,8 @@ i with T_i != T_{i+1}.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 from control.params import param
 from perception.terrain.classes import TerrainClass

@@ -16,15 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
+from control.fusion import ActiveController, Controller
 from server.config.settings import Settings
 from server.robot.interfaces import CameraFault, Frame
 from server.robot.sim.world import World, load_world
-from control.fusion import ActiveController, Controller
 from server.runtime.snapshot import LoopStats, Mode, Snapshot, TrackPoint, VisionView
 
 
 class FakeRuntime:
-    def __init__(self, world: str | Path = "park-curved", settings: Settings | None = None, *, sim: bool = True) -> None:
+    def __init__(
+        self, world: str | Path = "park-curved", settings: Settings | None = None, *, sim: bool = True
+    ) -> None:
         self.settings = settings or Settings()
         self.is_sim = sim
         self.world: World | None = load_world(world) if sim else None
@@ -45,11 +47,11 @@ class FakeRuntime:
         self.frame_index = 0
         self.model_path: str | None = None
         self.ticks = 0
-        self._last_view = None
+        self._last_view: tuple[Frame, VisionView] | None = None
         self._snap = self._make_snapshot(None, None)
 
     @classmethod
-    def for_sim(cls, world, settings, *, lockstep=False, seed=None) -> "FakeRuntime":
+    def for_sim(cls, world, settings, *, lockstep=False, seed=None) -> FakeRuntime:
         return cls(world, settings)
 
     @property
@@ -165,8 +167,9 @@ class FakeRuntime:
             self.pose = [float(x), float(y), float(np.deg2rad(heading_deg))]
 
     # -- loops ------------------------------------------------------------------------------
-    def start_learning(self, terrains: list[str], cycles: int | None = None, drive: str | None = None,
-                       out: str | Path | None = None) -> dict:
+    def start_learning(
+        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+    ) -> dict:
         raise ValueError("learning: the fake runtime has no wizard")
 
     def learning_action(self, action: str) -> dict:
@@ -235,13 +238,26 @@ class FakeRuntime:
         centers = np.full(len(path_rows), centre)
         q = 0.0 if CameraFault.LENS_COVERED in self.faults else 0.8
         frame = Frame(rgb=img, t=self.t, index=k)
-        vision = VisionView(k, self.t, mask, (img[..., 0] // 2).astype(np.uint8), path_rows, centers, 0.01 * np.sin(k / 10.0), 0.045, q, "intrinsic")
+        vision = VisionView(
+            k,
+            self.t,
+            mask,
+            (img[..., 0] // 2).astype(np.uint8),
+            path_rows,
+            centers,
+            0.01 * np.sin(k / 10.0),
+            0.045,
+            q,
+            "intrinsic",
+        )
         return frame, vision
 
     def _make_snapshot(self, frame, vision, steering=(0.0, 0.0)) -> Snapshot:
         stats = {
             "gait": LoopStats("gait", self.settings.gait.tick_hz, self.settings.gait.tick_hz, 0.4, 1.0, 0, self.ticks),
-            "vision": LoopStats("vision", self.settings.camera.fps, self.settings.camera.fps, 1.0, 2.0, 0, self.frame_index),
+            "vision": LoopStats(
+                "vision", self.settings.camera.fps, self.settings.camera.fps, 1.0, 2.0, 0, self.frame_index
+            ),
         }
         return Snapshot(
             t=self.t,

@@ -100,7 +100,8 @@ class LegGeometry:
         q = np.array([q0, q1, q2])
         if np.any(q < JOINT_LIMITS[:, 0] - 1e-9) or np.any(q > JOINT_LIMITS[:, 1] + 1e-9):
             raise UnreachableError(
-                f"leg {LEGS[leg]}: foot {np.round(p, 4).tolist()} needs joints {np.round(np.rad2deg(q), 1).tolist()} deg, outside the limits"
+                f"leg {LEGS[leg]}: foot {np.round(p, 4).tolist()} needs joints {np.round(np.rad2deg(q), 1).tolist()} "
+                "deg, outside the limits"
             )
         return q
 
@@ -129,7 +130,7 @@ def _wrap(a: float) -> float:
 RAD_PER_TICK = np.deg2rad(300.0) / 1024.0
 
 
-def angles_to_ticks(q: np.ndarray, center: int = 512, sign: np.ndarray | float = 1.0) -> np.ndarray:
+def angles_to_ticks(q: np.ndarray, center: float = 512, sign: np.ndarray | float = 1.0) -> np.ndarray:
     """Joint angles [rad] to goal positions [ticks, float], 0.29°/tick around ``center``."""
     return center + np.asarray(sign) * np.asarray(q) / RAD_PER_TICK
 

@@ -6,7 +6,8 @@ Eq. 2.20-2.28), UP lift the triple, F swing it forward to the new footholds, D l
 each leg's femur position error passes e_threshold (Eq. 2.19) — so a leg stops where the ground
 is, whatever its height. The error is taken relative to the leg's own error in the air at the start
 of D: a servo following a descending goal lags it by a few ticks (AX-12A compliance slope), as
-much as the standing error at our lay-down speed, which the seed's slower descent did not meet. The gait is a pure state machine: the runtime calls ``step`` every tick
+much as the standing error at our lay-down speed, which the seed's slower descent did not meet.
+The gait is a pure state machine: the runtime calls ``step`` every tick
 with the present positions it read (the joints ``reads_needed`` asked for) and sends the goals it
 returns; the gait never knows whether it drives the simulator or the real robot.
 
@@ -42,6 +43,9 @@ from control.gait.kinematics import LegGeometry, UnreachableError, angles_to_tic
 from control.gait.levelling import level
 from control.params import param
 from perception.records import FEMUR, FRONT_LEG_JOINTS, TRIPLE_A, TRIPLE_B, GaitCycle, ServoSample, joint
+
+#: The PhantomX Mark II's leg geometry (the default everywhere).
+PHANTOMX = LegGeometry()
 
 
 @dataclass(frozen=True)
@@ -147,7 +151,7 @@ def _reaches(geo: LegGeometry, leg: int, p: np.ndarray) -> bool:
         return False
 
 
-def neutral_stance(params: GaitParams, geometry: LegGeometry = LegGeometry()) -> np.ndarray:
+def neutral_stance(params: GaitParams, geometry: LegGeometry = PHANTOMX) -> np.ndarray:
     """The neutral footholds (6, 3) [m] in the body frame: each foot ``stance_radius_m`` from its
     pivot along the mount yaw, ``body_height_m`` below, the front and rear feet moved outward along
     x by the least shift that makes the straight stride [-7a/6, +3a/2] (a = max_step_m) reachable
@@ -175,7 +179,7 @@ class TripodGait:
     def __init__(
         self,
         params: GaitParams,
-        geometry: LegGeometry = LegGeometry(),
+        geometry: LegGeometry = PHANTOMX,
         center_tick: float = 512.0,
         signs: np.ndarray | None = None,
     ) -> None:
@@ -257,7 +261,9 @@ class TripodGait:
         pres = np.full(18, np.nan)
         for j, v in present.items():
             pres[j] = v
-        sample = ServoSample(t=t, phase=self.phase or 0, goal=self._goals.copy(), present=pres, contact=self.contact.copy())
+        sample = ServoSample(
+            t=t, phase=self.phase or 0, goal=self._goals.copy(), present=pres, contact=self.contact.copy()
+        )
         self._samples.append(sample)
         return GaitOutput(self._goals.copy(), self.reads_needed(), sample, cycle)
 
@@ -355,7 +361,9 @@ class TripodGait:
                 tgt = self._target(leg, k * a, k * yaw)
                 # Lift-off in steady state: the other end of the stride.
                 lift = _rotz(YAW_BACK * k * yaw) @ self.neutral[leg] + np.array([STRIDE_BACK * k * a, 0.0, 0.0]) + up
-                if not (_reaches(self.geo, leg, tgt + up) and _reaches(self.geo, leg, tgt) and _reaches(self.geo, leg, lift)):
+                if not (
+                    _reaches(self.geo, leg, tgt + up) and _reaches(self.geo, leg, tgt) and _reaches(self.geo, leg, lift)
+                ):
                     return False
             return True
 
@@ -400,7 +408,11 @@ class TripodGait:
         elif h.phase == 3:  # D: lower each leg until its femur error passes e_threshold (Eq. 2.19)
             e = self.femur_errors(present)
             # by elapsed time, so that a tick that came late (a loaded computer) does not slow the descent
-            dz = p.down_speed_m_s * min(max(t - h.t_prev, 0.0), 3.0 / p.tick_hz) if h.ticks else p.down_speed_m_s / p.tick_hz
+            dz = (
+                p.down_speed_m_s * min(max(t - h.t_prev, 0.0), 3.0 / p.tick_hz)
+                if h.ticks
+                else p.down_speed_m_s / p.tick_hz
+            )
             h.t_prev = t
             h.ticks += 1
             for leg in h.triple:

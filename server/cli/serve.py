@@ -17,13 +17,19 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     p = sub.add_parser(
         "serve",
         help="run the service: the robot (default: simulated, park-curved), REST API, dashboard, rerun",
-        description="Run the supervisor with its REST API (/docs), viser dashboard, teleop page (/teleop) and rerun viewer.",
+        description=(
+            "Run the supervisor with its REST API (/docs), viser dashboard, teleop page (/teleop) and rerun viewer."
+        ),
     )
     _common(p)
     p.add_argument("--host", help="address every server binds to (default: service.host, 127.0.0.1)")
     p.add_argument("--port", type=int, help="REST port (default: service.port, 8000; 0 = any free)")
     p.add_argument("--dashboard-port", type=int, help="viser dashboard port (default: service.dashboard_port, 8080)")
-    p.add_argument("--rerun-port", type=int, help="rerun gRPC port; the web viewer is on the next one (default: service.rerun_port, 9876)")
+    p.add_argument(
+        "--rerun-port",
+        type=int,
+        help="rerun gRPC port; the web viewer is on the next one (default: service.rerun_port, 9876)",
+    )
     p.add_argument("--record", metavar="FILE.rrd", help="also write the rerun recording to this file")
     p.add_argument("--no-dashboard", action="store_true", help="no viser dashboard")
     p.add_argument("--no-rerun", action="store_true", help="no rerun gRPC server or web viewer (--record still writes)")
@@ -33,12 +39,22 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     b = bench.add_parser(
         "serve",
         help="gait tick lateness with dashboard clients connected and REST polling",
-        description="Run the live service, connect N websocket clients to the dashboard and poll GET /api/status, report the gait tick lateness.",
+        description=(
+            "Run the live service, connect N websocket clients to the dashboard and poll GET /api/status, "
+            "report the gait tick lateness."
+        ),
     )
     _common(b)
     b.add_argument("--seconds", type=float, default=30.0, help="measured time [s] (default 30)")
-    b.add_argument("--clients", type=int, default=3, help="dashboard (viser websocket) clients (default 3; 0 with --poll-hz 0 --no-rerun: the baseline)")
-    b.add_argument("--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20; 0 = none)")
+    b.add_argument(
+        "--clients",
+        type=int,
+        default=3,
+        help="dashboard (viser websocket) clients (default 3; 0 with --poll-hz 0 --no-rerun: the baseline)",
+    )
+    b.add_argument(
+        "--poll-hz", type=float, default=20.0, help="REST polling rate of GET /api/status [Hz] (default 20; 0 = none)"
+    )
     b.add_argument("--walk", action="store_true", default=True, help=argparse.SUPPRESS)
     b.add_argument("--no-rerun", action="store_true", help="without the rerun logger and its gRPC server")
     b.add_argument("--json", action="store_true", help="print JSON")
@@ -48,15 +64,27 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--world", help="shipped world name or a world TOML file (default: service.world, park-curved)")
     p.add_argument("--seed", type=int, help="simulator seed (default: sim.seed)")
-    p.add_argument("--serial", metavar="DEV", help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
-                   "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)")
-    p.add_argument("--camera", metavar="SRC", default="auto",
-                   help="with --serial: USB camera index or path, e.g. 0 or /dev/video0; 'none' = no camera, tactile steers "
-                   "(default: /dev/video0 when it exists, else none)")
+    p.add_argument(
+        "--serial",
+        metavar="DEV",
+        help="drive the real robot's AX-12A bus on DEV (e.g. /dev/ttyUSB0, or the /dev/pts/N "
+        "of `hexroad sim bus`) instead of the simulator (default: bus.port; none = the simulator)",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="SRC",
+        default="auto",
+        help="with --serial: USB camera index or path, e.g. 0 or /dev/video0; 'none' = no camera, tactile steers "
+        "(default: /dev/video0 when it exists, else none)",
+    )
 
 
 def _print_ready(links: dict[str, str]) -> None:
-    lines = ["hexroad serve: ready (Ctrl-C to stop)", f"  REST       {links['rest']}  (OpenAPI: {links['docs']})", f"  teleop     {links['teleop']}"]
+    lines = [
+        "hexroad serve: ready (Ctrl-C to stop)",
+        f"  REST       {links['rest']}  (OpenAPI: {links['docs']})",
+        f"  teleop     {links['teleop']}",
+    ]
     if "dashboard" in links:
         lines.append(f"  dashboard  {links['dashboard']}")
     if "rerun" in links:
@@ -71,8 +99,17 @@ def run(args: argparse.Namespace) -> int:
     port = s.port if args.port is None else args.port
     dport = None if args.no_dashboard else (s.dashboard_port if args.dashboard_port is None else args.dashboard_port)
     rport = None if args.no_rerun else (s.rerun_port if args.rerun_port is None else args.rerun_port)
-    asyncio.run(serve(rt, host=host, port=port, dashboard_port=dport, rerun_port=rport, record=args.record, seconds=args.seconds, on_ready=_print_ready))
+    asyncio.run(
+        serve(
+            rt,
+            host=host,
+            port=port,
+            dashboard_port=dport,
+            rerun_port=rport,
+            record=args.record,
+            seconds=args.seconds,
+            on_ready=_print_ready,
+        )
+    )
     print("hexroad serve: stopped", flush=True)
     return 0
-
-

@@ -13,6 +13,7 @@ import numpy as np
 
 from control.fusion import Controller
 from server.config.settings import Settings
+from server.robot.sim.backend import simulated
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -25,7 +26,13 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     w.add_argument("--start", default=None, help="X,Y,HEADING_DEG start pose (default: the world's)")
     w.add_argument("--seed", type=int, default=None, help="simulator seed (default: sim.seed)")
     w.add_argument("--json", action="store_true", help="print one JSON object")
-    w.add_argument("--record", type=Path, help="directory to save the servo samples: one JSON line per gait cycle (format: perception/terrain/dataset.py)")
+    w.add_argument(
+        "--record",
+        type=Path,
+        help=(
+            "directory to save the servo samples: one JSON line per gait cycle (format: perception/terrain/dataset.py)"
+        ),
+    )
     w.add_argument("--video", type=Path, help="file to save the camera frames (.mp4 or .avi)")
     w.set_defaults(func=walk)
     register_follow(sim)
@@ -35,8 +42,14 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def register_learn(sim: argparse._SubParsersAction) -> None:
     le = sim.add_parser("learn", help="the learning wizard (§4.4.4) headless in lockstep: walk each terrain, train")
     le.add_argument("--world", default="park-straight", help="shipped world name or world TOML file")
-    le.add_argument("--terrains", required=True, help="comma-separated sub-terrains in walking order, e.g. asphalt,grass,grass-asphalt")
-    le.add_argument("--cycles", type=int, default=None, help="straight cycles per round (default: learning.cycles_per_terrain)")
+    le.add_argument(
+        "--terrains",
+        required=True,
+        help="comma-separated sub-terrains in walking order, e.g. asphalt,grass,grass-asphalt",
+    )
+    le.add_argument(
+        "--cycles", type=int, default=None, help="straight cycles per round (default: learning.cycles_per_terrain)"
+    )
     le.add_argument("--rounds", type=int, default=1, help="rounds per terrain, each from another place")
     le.add_argument("--drive", choices=["semi-autonomous", "manual"], default=None, help="default: learning.drive")
     le.add_argument("--seed", type=int, default=None, help="simulator seed")
@@ -50,14 +63,23 @@ def learn_cmd(args: argparse.Namespace) -> int:
 
     terrains = [t.strip() for t in args.terrains.split(",") if t.strip()]
     view = learn_in_sim(
-        args.world, terrains, args.out, cycles=args.cycles, rounds=args.rounds, drive=args.drive,
-        seed=args.seed, settings=Settings.load(args.config),
+        args.world,
+        terrains,
+        args.out,
+        cycles=args.cycles,
+        rounds=args.rounds,
+        drive=args.drive,
+        seed=args.seed,
+        settings=Settings.load(args.config),
     )
     if args.json:
         print(json.dumps(view))
     else:
         for r in view["rounds"]:
-            print(f"{r['terrain']} round {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it (ground truth)")
+            print(
+                f"{r['terrain']} round {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
+                "(ground truth)"
+            )
         print(view["message"])
     return 0 if view["state"] == "done" else 1
 
@@ -107,8 +129,14 @@ def walk(args: argparse.Namespace) -> int:
             last_frame = frame
 
     w = ConstantWalk.start(
-        args.world, settings, speed=args.speed, turn=args.turn_rate, seed=args.seed,
-        start=parse_pose(args.start) if args.start else None, camera=args.video is not None, on_cycle=record,
+        args.world,
+        settings,
+        speed=args.speed,
+        turn=args.turn_rate,
+        seed=args.seed,
+        start=parse_pose(args.start) if args.start else None,
+        camera=args.video is not None,
+        on_cycle=record,
     )
     try:
         if args.record:
@@ -125,7 +153,7 @@ def walk(args: argparse.Namespace) -> int:
             if not writer.isOpened():
                 raise OSError(f"--video: cannot write {args.video}")
             w.rt.add_tick_hook(write_frame)
-        x0, y0, _ = w.rt.backend.sim.pose()
+        x0, y0, _ = simulated(w.rt.backend).pose()
         wall0 = time.perf_counter()
         w.run(args.seconds)
         wall = time.perf_counter() - wall0
@@ -137,7 +165,7 @@ def walk(args: argparse.Namespace) -> int:
         if writer is not None:
             writer.release()
         w.close()
-    x1, y1, _ = w.rt.backend.sim.pose()
+    x1, y1, _ = simulated(w.rt.backend).pose()
     heading_change = float(np.rad2deg(np.sum(np.diff(np.unwrap(w.headings)))))
     result = {
         "world": w.rt.world.name,

@@ -18,14 +18,30 @@ from server.config.settings import Settings
 
 
 def register_collect(tsub: argparse._SubParsersAction) -> None:
-    c = tsub.add_parser("collect", help="walk the simulated robot straight over every terrain and border, record labelled cycles")
+    c = tsub.add_parser(
+        "collect", help="walk the simulated robot straight over every terrain and border, record labelled cycles"
+    )
     c.add_argument("--world", default="park-straight", help="shipped world name or world TOML file")
-    c.add_argument("--cycles", type=int, required=True, help="labelled gait cycles to record (skipped ones do not count)")
+    c.add_argument(
+        "--cycles", type=int, required=True, help="labelled gait cycles to record (skipped ones do not count)"
+    )
     c.add_argument("--out", type=Path, required=True, help="dataset directory (a new .jsonl file is created in it)")
-    c.add_argument("--seed", type=int, default=0, help="seed of the placements and of the simulator (terrain bumps, noise)")
+    c.add_argument(
+        "--seed", type=int, default=0, help="seed of the placements and of the simulator (terrain bumps, noise)"
+    )
     c.add_argument("--episode-cycles", type=int, default=5, help="labelled cycles walked per placement")
-    c.add_argument("--turn-mix", type=float, default=0.5, help="fraction of episodes whose straight cycles each follow a turning cycle (§4.2.3)")
-    c.add_argument("--warmup-cycles", type=int, default=0, help="classified cycles of each placement not to record, after its first step (never recorded)")
+    c.add_argument(
+        "--turn-mix",
+        type=float,
+        default=0.5,
+        help="fraction of episodes whose straight cycles each follow a turning cycle (§4.2.3)",
+    )
+    c.add_argument(
+        "--warmup-cycles",
+        type=int,
+        default=0,
+        help="classified cycles of each placement not to record, after its first step (never recorded)",
+    )
     c.add_argument("--purity", type=float, default=1.0, help="fraction of a cycle's ticks that must agree on the label")
     c.add_argument("--session", help="dataset file name without .jsonl (default: <world>-<UTC time>-<pid>)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -70,5 +86,8 @@ def run_collect(args: argparse.Namespace) -> int:
         print(f"dataset: {path}")
         for label, n in result["kept"].items():
             print(f"  {label}: {n}")
-        print(f"skipped: {result['skipped'] or 'none'}; {stats.episodes} episodes, {result['sim_s']} s simulated in {result['wall_s']} s")
+        print(
+            f"skipped: {result['skipped'] or 'none'}; {stats.episodes} episodes, {result['sim_s']} s simulated in "
+            f"{result['wall_s']} s"
+        )
     return 0

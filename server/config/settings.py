@@ -65,7 +65,9 @@ class ServoSettings(_Section):
     range_deg: float = Field(300.0, description="Position range [deg] (0.29 deg/tick)")
     center_tick: int = Field(512, description="Tick of the joint's neutral angle [ticks]")
     compliance_slope_ticks: float = Field(
-        32.0, gt=0, description="Error at which the servo's P controller gives full torque [ticks] (compliance slope, addr 28/29)"
+        32.0,
+        gt=0,
+        description="Error at which the servo's P controller gives full torque [ticks] (compliance slope, addr 28/29)",
     )
     compliance_margin_ticks: float = Field(
         1.0, ge=0, description="Dead band around the goal with no torque [ticks] (compliance margin, addr 26/27)"
@@ -74,7 +76,9 @@ class ServoSettings(_Section):
         0.02, ge=0, le=1, description="Minimum torque outside the margin, fraction of stall [-] (punch, addr 48)"
     )
     damping_nm_s: float = Field(0.02, ge=0, description="Viscous friction of the gearbox [N·m·s/rad] (sim)")
-    armature_kgm2: float = Field(0.0012, ge=0, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)")
+    armature_kgm2: float = Field(
+        0.0012, ge=0, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)"
+    )
     frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
 
 
@@ -83,14 +87,16 @@ class GaitSettings(_params_section(GaitParams)):
 
     # Not a parameter of the gait: the runtime's command in autonomous modes.
     default_speed_m_s: float = Field(
-        0.03, ge=0, description="Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
+        0.03,
+        ge=0,
+        description=(
+            "Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
+        ),
     )
 
     def params(self) -> GaitParams:
         """The gait's parameters (control.gait.tripod)."""
         return _params(GaitParams, self)
-
-
 
 
 class SimSettings(_Section):
@@ -102,7 +108,11 @@ class SimSettings(_Section):
     position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
     shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
     visual_cell_m: float = Field(
-        0.24, gt=0, description="Cell of the rendered ground height field [m] (colours stay at hfield_cell_m; 0.12 doubles a frame's cost)"
+        0.24,
+        gt=0,
+        description=(
+            "Cell of the rendered ground height field [m] (colours stay at hfield_cell_m; 0.12 doubles a frame's cost)"
+        ),
     )
 
 
@@ -114,7 +124,8 @@ class CameraSettings(_Section):
     fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
     fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
     pitch_deg: float = Field(
-        15.0, description="Downward tilt of the optical axis [deg]; the path search (bottom half) then sees 0.35-1.6 m ahead"
+        15.0,
+        description="Downward tilt of the optical axis [deg]; the path search (bottom half) then sees 0.35-1.6 m ahead",
     )
     mast_m: float = Field(0.2, ge=0, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)")
     timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
@@ -128,7 +139,10 @@ class TerrainSettings(_Section):
     svm_c: float = Field(10.0, gt=0, description="SVM regularisation C [-]")
     svm_gamma: str | float = Field(
         "scale",
-        description="SVM RBF kernel gamma [-]: scale = 1/240 on the standardised features, or a number; a session's few cycles generalise better with ~1e-3 (docs/learning.md)",
+        description=(
+            "SVM RBF kernel gamma [-]: scale = 1/240 on the standardised features, or a number; a session's "
+            "few cycles generalise better with ~1e-3 (docs/learning.md)"
+        ),
     )
 
     @field_validator("svm_gamma", mode="before")
@@ -153,26 +167,38 @@ class TactileSettings(_params_section(TactileParams)):
         return _params(TactileParams, self)
 
 
-
-
 class VisionSettings(_Section):
     """Road recognition, path search and steering (§4.3); see perception/vision and control/visual.py."""
 
     method: str = Field(
-        "intrinsic", pattern="^(intrinsic|colour)$", description="Road recognition: intrinsic image (§4.3.2) or colour (§4.3.1)"
+        "intrinsic",
+        pattern="^(intrinsic|colour)$",
+        description="Road recognition: intrinsic image (§4.3.2) or colour (§4.3.1)",
     )
     theta_deg: float | None = Field(
-        None, ge=0, le=180, description="Invariant angle θ [deg] (Eq. 4.11); None = calibrate by minimum entropy (Alg. 4.2)"
+        None,
+        ge=0,
+        le=180,
+        description="Invariant angle θ [deg] (Eq. 4.11); None = calibrate by minimum entropy (Alg. 4.2)",
     )
     blur_sigma_px: float = Field(1.0, ge=0, description="Gaussian blur σ_GB [px] (Alg. 4.3 line 2); 0 = no blur")
-    blur_ksize_px: int = Field(5, ge=0, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)")
+    blur_ksize_px: int = Field(
+        5, ge=0, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)"
+    )
     threshold: str = Field(
         "roi",
         pattern="^(roi|fixed)$",
-        description="Threshold of the equalised invariant: roi = band of the bottom-centre region (hexroad), fixed = τ (Alg. 4.3 line 5)",
+        description=(
+            "Threshold of the equalised invariant: roi = band of the bottom-centre region (hexroad), fixed = τ "
+            "(Alg. 4.3 line 5)"
+        ),
     )
-    tau: float = Field(128.0, ge=0, le=255, description="Fixed threshold τ on the equalised invariant [0..255] (Alg. 4.3 line 5)")
-    tau_invert: bool = Field(False, description="Fixed τ: road is the bright side (> τ) instead of the dark side (Fig. 4.2e)")
+    tau: float = Field(
+        128.0, ge=0, le=255, description="Fixed threshold τ on the equalised invariant [0..255] (Alg. 4.3 line 5)"
+    )
+    tau_invert: bool = Field(
+        False, description="Fixed τ: road is the bright side (> τ) instead of the dark side (Fig. 4.2e)"
+    )
     roi_width_frac: float = Field(
         1 / 3, gt=0, le=1, description="Bottom-centre region width, fraction of the image width [-] (§4.3.1)"
     )
@@ -183,11 +209,17 @@ class VisionSettings(_Section):
         0.05,
         gt=0,
         le=1,
-        description="Adaptive threshold: road = |I - μ| <= σ/√p of the bottom-centre region's invariant; by Chebyshev at most p of the road lies outside [-]",
+        description=(
+            "Adaptive threshold: road = |I - μ| <= σ/√p of the bottom-centre region's invariant; by Chebyshev "
+            "at most p of the road lies outside [-]"
+        ),
     )
     open_px: int = Field(5, ge=0, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none")
     connected_to_roi: bool = Field(
-        True, description="Redraw only the contours reaching the bottom-centre region (Alg. 4.3 lines 7-8); False = all contours"
+        True,
+        description=(
+            "Redraw only the contours reaching the bottom-centre region (Alg. 4.3 lines 7-8); False = all contours"
+        ),
     )
     colour_threshold: float = Field(
         12.0, gt=0, description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)"
@@ -204,10 +236,17 @@ class VisionSettings(_Section):
         description="Path search mode (§4.3.3): road, off_road, left_border, right_border",
     )
     c_omega_rad_s: float = Field(
-        0.5, description="Steering gain c_ω: turn rate for a path at the image edge [rad/s] (Alg. 4.4 line 50, normalised offset)"
+        0.5,
+        description=(
+            "Steering gain c_ω: turn rate for a path at the image edge [rad/s] (Alg. 4.4 line 50, normalised offset)"
+        ),
     )
     c_v_m_s: float = Field(
-        0.045, ge=0, description="Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
+        0.045,
+        ge=0,
+        description=(
+            "Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
+        ),
     )
 
 
@@ -216,10 +255,15 @@ class QualitySettings(_Section):
 
     model_file: str | None = Field(
         None,
-        description="JSON with the fitted Gaussians mu_b, sigma_b, mu_c, sigma_c [0..255]; None = shipped server/models/image_quality.json (Eq. 4.17)",
+        description=(
+            "JSON with the fitted Gaussians mu_b, sigma_b, mu_c, sigma_c [0..255]; None = shipped "
+            "server/models/image_quality.json (Eq. 4.17)"
+        ),
     )
     min_sigma: float = Field(
-        1.0, gt=0, description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)"
+        1.0,
+        gt=0,
+        description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)",
     )
 
 
@@ -231,18 +275,23 @@ class FusionSettings(_params_section(FusionParams)):
         return _params(FusionParams, self)
 
 
-
-
 class LearningSettings(_Section):
     """The learning wizard (§4.4.4); see control/learning.py and server/learning/session.py."""
 
     cycles_per_terrain: int = Field(
-        30, ge=5, description="Straight gait cycles recorded per terrain and round (§4.4.4: \"the specified number of steps\"); >= 5 to train"
+        30,
+        ge=5,
+        description=(
+            "Straight gait cycles recorded per terrain and round "
+            '(§4.4.4: "the specified number of steps"); >= 5 to train'
+        ),
     )
     drive: str = Field(
         "semi-autonomous",
         pattern="^(semi-autonomous|manual)$",
-        description="Who walks the robot while it learns: semi-autonomous (visual following, §4.3.3) or manual (teleop)",
+        description=(
+            "Who walks the robot while it learns: semi-autonomous (visual following, §4.3.3) or manual (teleop)"
+        ),
     )
     out_root: str = Field("learning", description="Directory under which each session gets <world>-<UTC time>/")
 
@@ -254,24 +303,37 @@ class BusSettings(_Section):
     baud: int = Field(1_000_000, gt=0, description="Bus baud rate [bit/s]")
     servo_ids: tuple[int, ...] = Field(
         (1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12),
-        min_length=18, max_length=18,
-        description="Servo ID of each joint in gait order LF, LM, LR, RF, RM, RR x coxa, femur, tibia [-] (standard PhantomX IDs)",
+        min_length=18,
+        max_length=18,
+        description=(
+            "Servo ID of each joint in gait order LF, LM, LR, RF, RM, RR x coxa, femur, tibia [-] (standard "
+            "PhantomX IDs)"
+        ),
     )
     timeout_s: float = Field(
-        0.006, gt=0, description="Wait for a status packet beyond its wire time [s] (a missing servo costs this x (1 + retries))"
+        0.006,
+        gt=0,
+        description="Wait for a status packet beyond its wire time [s] (a missing servo costs this x (1 + retries))",
     )
     retries: int = Field(2, ge=0, le=10, description="Repeats of a read after no answer or a corrupt status packet [-]")
     return_delay_us: int = Field(
         0, ge=0, le=508, description="Return Delay Time written to each servo (addr 5, 2 µs units; factory 500) [µs]"
     )
     status_return_level: int = Field(
-        1, ge=0, le=2, description="Status Return Level written to each servo (addr 16): 1 = answer only PING and READ [-]"
+        1,
+        ge=0,
+        le=2,
+        description="Status Return Level written to each servo (addr 16): 1 = answer only PING and READ [-]",
     )
     configure_servos: bool = Field(
         True, description="At start, write return delay and status return level to the servos whose EEPROM differs"
     )
     latency_timer_ms: int = Field(
-        1, ge=0, description="FTDI latency timer expected in /sys/bus/usb-serial/devices/<tty>/latency_timer [ms]; more is warned about"
+        1,
+        ge=0,
+        description=(
+            "FTDI latency timer expected in /sys/bus/usb-serial/devices/<tty>/latency_timer [ms]; more is warned about"
+        ),
     )
     status_every: int = Field(
         10, ge=1, description="Every n-th read also reads voltage and temperature of one servo, round robin [reads]"
@@ -283,15 +345,24 @@ class BusSettings(_Section):
         1.0, gt=0, description="A faulted, silent servo is asked again only this often, without retries [s]"
     )
     torque_off_legs: int = Field(
-        2, ge=1, le=6, description="Legs with a faulted servo at which the safe action is torque off instead of stand [legs]"
+        2,
+        ge=1,
+        le=6,
+        description="Legs with a faulted servo at which the safe action is torque off instead of stand [legs]",
     )
     neutral_ticks: tuple[int, ...] = Field(
-        (512,) * 18, min_length=18, max_length=18,
+        (512,) * 18,
+        min_length=18,
+        max_length=18,
         description="Raw servo tick at each joint's neutral angle, gait joint order [ticks] (hexroad servo calibrate)",
     )
     direction: tuple[int, ...] = Field(
-        (1,) * 18, min_length=18, max_length=18,
-        description="+1 or -1 per joint: sign from gait ticks to servo ticks, gait joint order [-] (hexroad servo calibrate)",
+        (1,) * 18,
+        min_length=18,
+        max_length=18,
+        description=(
+            "+1 or -1 per joint: sign from gait ticks to servo ticks, gait joint order [-] (hexroad servo calibrate)"
+        ),
     )
 
 
@@ -306,18 +377,30 @@ class ServiceSettings(_Section):
     deadman_s: float = Field(
         0.5, gt=0, description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]"
     )
-    status_hz: float = Field(10.0, gt=0, le=100, description="Rate of the status stream (WebSocket /api/stream, SSE /api/events) [Hz]")
-    dashboard_hz: float = Field(10.0, gt=0, le=60, description="Rate the dashboard reads snapshots and moves the robot [Hz]")
-    dashboard_image_hz: float = Field(10.0, gt=0, le=30, description="Largest rate of camera images sent to the dashboard [Hz]")
+    status_hz: float = Field(
+        10.0, gt=0, le=100, description="Rate of the status stream (WebSocket /api/stream, SSE /api/events) [Hz]"
+    )
+    dashboard_hz: float = Field(
+        10.0, gt=0, le=60, description="Rate the dashboard reads snapshots and moves the robot [Hz]"
+    )
+    dashboard_image_hz: float = Field(
+        10.0, gt=0, le=30, description="Largest rate of camera images sent to the dashboard [Hz]"
+    )
     dashboard_plot_hz: float = Field(2.0, gt=0, le=30, description="Rate of the dashboard's time-series plots [Hz]")
     plot_window_s: float = Field(60.0, gt=0, description="Time span of the dashboard's time-series plots [s]")
     jpeg_quality: int = Field(75, ge=10, le=100, description="JPEG quality of camera images sent to viewers [-]")
-    rerun_image_hz: float = Field(5.0, gt=0, le=10, description="Largest rate of images logged to rerun [Hz] (capped at 10)")
+    rerun_image_hz: float = Field(
+        5.0, gt=0, le=10, description="Largest rate of images logged to rerun [Hz] (capped at 10)"
+    )
     rerun_scalar_hz: float = Field(10.0, gt=0, le=50, description="Rate of the time series logged to rerun [Hz]")
     rerun_memory_limit: str = Field(
-        "256MiB", pattern=r"^\d+(\.\d+)?\s*(B|KiB|MiB|GiB|KB|MB|GB|%)$", description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)"
+        "256MiB",
+        pattern=r"^\d+(\.\d+)?\s*(B|KiB|MiB|GiB|KB|MB|GB|%)$",
+        description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)",
     )
-    upload_max_bytes: int = Field(50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]")
+    upload_max_bytes: int = Field(
+        50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]"
+    )
 
 
 class Settings(BaseSettings):
@@ -356,7 +439,7 @@ class Settings(BaseSettings):
         return tuple(sources)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, **overrides: Any) -> "Settings":
+    def load(cls, path: str | Path | None = None, **overrides: Any) -> Settings:
         """Settings from a TOML file (if given), the environment and ``overrides``.
 
         Raises ConfigError naming the file and the field when the file is malformed.

@@ -18,8 +18,9 @@ import numpy as np
 
 from control.fusion import Controller
 from server.config.settings import Settings
-from server.runtime.supervisor import Runtime
 from server.experiments.scenario import Scenario
+from server.robot.sim.backend import simulated
+from server.runtime.supervisor import Runtime
 
 
 def follow(
@@ -43,10 +44,15 @@ def follow(
         raise ValueError(f"--seconds must be a positive number, got {seconds}")
     # Tactile following is blind: no camera is rendered at all (and the run is much faster).
     rt = Runtime.for_sim(
-        world_src, settings, lockstep=True, seed=seed, terrain_model=model, start=start,
+        world_src,
+        settings,
+        lockstep=True,
+        seed=seed,
+        terrain_model=model,
+        start=start,
         camera=controller != Controller.TACTILE,
     )
-    x0, y0, _ = rt.backend.sim.pose()
+    x0, y0, _ = simulated(rt.backend).pose()
     rt.set_controller(controller)
     rt.start()
     if scenario is not None:
@@ -64,14 +70,14 @@ def summarise(
     rt: Runtime, controller: str, seconds: float, wall: float, scenario: Scenario | None, start_xy: tuple[float, float]
 ) -> dict:
     rows = rt.rows
-    gt = rt.backend.sim.ground_truth()
+    gt = simulated(rt.backend).ground_truth()
     on = [r.all_on_road for r in rows if r.all_on_road is not None]
     return {
         "controller": controller,
         "scenario": None if scenario is None else scenario.name,
         "world": rt.world.name,
         "seconds": seconds,
-        "seed": rt.backend.sim.seed,
+        "seed": simulated(rt.backend).seed,
         "on_road_fraction": round(float(np.mean(on)) if on else 0.0, 4),
         "max_lateral_m": round(max((abs(r.lateral_m) for r in rows if r.lateral_m is not None), default=0.0), 4),
         "final_heading_error_deg": round(math.degrees(gt.heading_error), 2),
@@ -87,6 +93,6 @@ def summarise(
 
 def _arc(rt: Runtime, start_xy: tuple[float, float]) -> float:
     """Progress along the road's centre line from the start [m]."""
-    x, y, _ = rt.backend.sim.pose()
+    x, y, _ = simulated(rt.backend).pose()
     _, arc, _ = rt.world.road_frame(np.array([[x, y], start_xy]))
     return float(arc[0] - arc[1])

@@ -62,7 +62,7 @@ class Event(_Model):
     yaw_deg: float | None = Field(None, ge=-180, le=180)
 
     @model_validator(mode="after")
-    def _fields_of_kind(self) -> "Event":
+    def _fields_of_kind(self) -> Event:
         if self.kind == "fault":
             if self.fault not in tuple(CameraFault):
                 raise ValueError(f"fault: must be one of {', '.join(CameraFault)}, got {self.fault!r}")
@@ -75,7 +75,7 @@ class Event(_Model):
             raise ValueError(f"yaw_deg: only for kind 'push', not {self.kind!r}")
         return self
 
-    def apply(self, runtime) -> None:  # noqa: ANN001 - server.runtime.supervisor.Runtime
+    def apply(self, runtime) -> None:
         if self.kind in ("fault", "clear") and not runtime.has_camera:
             return  # a blind (tactile) run has no camera to cover
         if self.kind == "fault":
@@ -133,7 +133,9 @@ def scenario_from_dict(data: dict, source: str = "<memory>") -> Scenario:
         except ValidationError as e:
             raise _err(source, e, f"event[{i}].") from None
         if events[-1].at_s > info.duration_s:
-            raise ScenarioError(f"{source}: event[{i}].at_s: {events[-1].at_s} s is after the end of the run ({info.duration_s} s)")
+            raise ScenarioError(
+                f"{source}: event[{i}].at_s: {events[-1].at_s} s is after the end of the run ({info.duration_s} s)"
+            )
     try:
         if info.world is not None:
             world_source = info.world
@@ -151,7 +153,9 @@ def scenario_from_dict(data: dict, source: str = "<memory>") -> Scenario:
         if not (isinstance(pose, list) and len(pose) == 3 and all(isinstance(v, (int, float)) for v in pose)):
             raise ScenarioError(f"{source}: start.pose: expected [x, y, heading_deg]")
         if not world.contains(pose[0], pose[1], inset=0.3):
-            raise ScenarioError(f"{source}: start.pose: ({pose[0]}, {pose[1]}) is off the map {[round(b, 2) for b in world.bounds]}")
+            raise ScenarioError(
+                f"{source}: start.pose: ({pose[0]}, {pose[1]}) is off the map {[round(b, 2) for b in world.bounds]}"
+            )
         start = (float(pose[0]), float(pose[1]), float(pose[2]))
     return Scenario(info, world, world_source, start, tuple(events), source)
 

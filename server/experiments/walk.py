@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from perception.records import GaitCycle
 from server.config.settings import Settings
+from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
 from server.runtime.rows import CycleEvent, TickEvent
 from server.runtime.supervisor import Runtime
@@ -45,12 +46,12 @@ class ConstantWalk:
         seed: int | None = None,
         camera: bool = False,
         on_cycle: Callable[[CycleEvent, CycleTruth], None] | None = None,
-    ) -> "ConstantWalk":
+    ) -> ConstantWalk:
         """The robot in ``world`` commanded to walk at ``speed`` (default: gait.default_speed_m_s) and ``turn``."""
         settings = (settings or Settings()).model_copy(deep=True)
         settings.service.deadman_s = math.inf  # one command for the whole walk
         rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, start=start, camera=camera)
-        walk = cls(rt, headings=[rt.backend.sim.pose()[2]], on_cycle=on_cycle)
+        walk = cls(rt, headings=[simulated(rt.backend).pose()[2]], on_cycle=on_cycle)
         rt.teleop(settings.gait.default_speed_m_s if speed is None else speed, turn)
         rt.add_tick_hook(walk._tick)
         rt.add_cycle_hook(walk._cycle)
@@ -72,7 +73,7 @@ class ConstantWalk:
     def run(self, seconds: float) -> None:
         """Run the runtime for ``seconds`` of robot time (the physics reaches the end; the last heading is its)."""
         asyncio.run(self.rt.run(seconds=seconds))
-        self.headings.append(self.rt.backend.sim.pose()[2])
+        self.headings.append(simulated(self.rt.backend).pose()[2])
 
     def close(self) -> None:
         self.rt.backend.close()

@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import logging
 import threading
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from server.config.settings import Settings
 from server.robot.ax12.bus import AX12Bus, BusHealth, ServoFault
@@ -42,7 +43,9 @@ from server.robot.interfaces import Camera, Frame, ServoBus, ServoReading
 
 log = logging.getLogger(__name__)
 
-_JOINT_NAMES = tuple(f"{leg} {part}" for leg in ("LF", "LM", "LR", "RF", "RM", "RR") for part in ("coxa", "femur", "tibia"))
+_JOINT_NAMES = tuple(
+    f"{leg} {part}" for leg in ("LF", "LM", "LR", "RF", "RM", "RR") for part in ("coxa", "femur", "tibia")
+)
 
 
 class GuardedBus(ServoBus):
@@ -110,7 +113,9 @@ class HardwareBackend:
     sim_controls = None
     steps_physics = False  # the real robot's physics runs by itself
 
-    def __init__(self, bus: AX12Bus, camera: Camera | None = None, *, port: str | None = None, sweep: bool = True) -> None:
+    def __init__(
+        self, bus: AX12Bus, camera: Camera | None = None, *, port: str | None = None, sweep: bool = True
+    ) -> None:
         self.ax12 = bus
         self.bus = GuardedBus(bus, sweep=sweep)
         self.camera = camera
@@ -119,15 +124,22 @@ class HardwareBackend:
         self._closed = False
 
     @classmethod
-    def open(cls, settings: Settings, port: str | None = None, camera: str | int | None = None, *,
-             on_fault: Callable[[BusHealth], None] | None = None, clock: Callable[[], float] | None = None) -> "HardwareBackend":
+    def open(
+        cls,
+        settings: Settings,
+        port: str | None = None,
+        camera: str | int | None = None,
+        *,
+        on_fault: Callable[[BusHealth], None] | None = None,
+        clock: Callable[[], float] | None = None,
+    ) -> HardwareBackend:
         """Open the bus on ``port`` (default ``bus.port``) and the camera ``camera`` (None: no camera).
 
         Raises ServoBusError when the port cannot be opened, ValueError when no port is given.
         Servos that do not answer at start do not stop the opening: they are latched faults, so
         ``health()`` is already "stand" or "torque_off".
         """
-        kw = {"on_fault": on_fault}
+        kw: dict[str, Any] = {"on_fault": on_fault}
         if clock is not None:
             kw["clock"] = clock
         bus = AX12Bus.from_settings(settings, port, **kw)
@@ -200,7 +212,7 @@ class HardwareBackend:
         finally:
             self.bus.close()
 
-    def __enter__(self) -> "HardwareBackend":
+    def __enter__(self) -> HardwareBackend:
         return self
 
     def __exit__(self, *exc: object) -> None:

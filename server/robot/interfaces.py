@@ -8,12 +8,12 @@ never know which one they drive. Everything on the bus is in servo ticks (AX-12A
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Mapping, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
-
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,11 +130,20 @@ class Backend(Protocol):
     ``sim_controls`` is None on the real robot; ``ground_truth`` and ``pose`` are None there.
     """
 
-    kind: str
-    bus: ServoBus
-    camera: Camera | None
-    steps_physics: bool
-    sim_controls: SimControls | None
+    @property
+    def kind(self) -> str: ...
+
+    @property
+    def bus(self) -> ServoBus: ...
+
+    @property
+    def camera(self) -> Camera | None: ...
+
+    @property
+    def steps_physics(self) -> bool: ...
+
+    @property
+    def sim_controls(self) -> SimControls | None: ...
 
     def advance_to(self, t: float) -> None:
         """Bring the robot's physics to robot time t (a no-op on the real robot)."""

@@ -17,7 +17,7 @@ import asyncio
 import heapq
 import itertools
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 class Clock(abc.ABC):
@@ -31,10 +31,10 @@ class Clock(abc.ABC):
     async def sleep_until(self, t: float) -> None:
         """Return once robot time has reached t."""
 
-    def register(self) -> None:
+    def register(self) -> None:  # noqa: B027 - a no-op unless the clock waits for its loops
         """A loop joins (lockstep: time waits for it)."""
 
-    def unregister(self) -> None:
+    def unregister(self) -> None:  # noqa: B027 - as register
         """A loop leaves."""
 
 

@@ -19,7 +19,8 @@ from __future__ import annotations
 import asyncio
 import collections
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -246,8 +247,16 @@ class Loops:
         truth = summarise_truth(ticks) if ticks else None
         pose = self.backend.pose()
         row = CycleRow.of(
-            cycle.index, t, self.tactile.terrain.value, truth, self.quality, self.active_controller(), self.steer,
-            classified=predicted is not None, pose=pose, gt=gt,
+            cycle.index,
+            t,
+            self.tactile.terrain.value,
+            truth,
+            self.quality,
+            self.active_controller(),
+            self.steer,
+            classified=predicted is not None,
+            pose=pose,
+            gt=gt,
         )
         self.rows.append(row)
         await self.wizard.record(cycle, row, first)

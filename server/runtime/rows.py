@@ -75,7 +75,8 @@ class CycleRow:
 
 @dataclass(frozen=True)
 class TickEvent:
-    """One gait tick, for the tick hooks: robot time, what the gait produced, the ground truth (None on the real robot)."""
+    """One gait tick, for the tick hooks: robot time, what the gait produced, the ground truth (None on
+    the real robot)."""
 
     t: float
     out: GaitOutput

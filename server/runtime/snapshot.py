@@ -8,8 +8,8 @@ never written again after publication.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
@@ -134,10 +134,17 @@ class Snapshot:
             "tactile_steering": round(self.tactile_steering, 4),
             "pose": None
             if self.pose is None
-            else {"x": round(self.pose[0], 4), "y": round(self.pose[1], 4), "heading_deg": round(float(np.rad2deg(self.pose[2])), 2)},
+            else {
+                "x": round(self.pose[0], 4),
+                "y": round(self.pose[1], 4),
+                "heading_deg": round(float(np.rad2deg(self.pose[2])), 2),
+            },
             "gait_cycle": self.gait_cycle,
             "phase": self.phase,
-            "loops": {k: {kk: (round(vv, 3) if isinstance(vv, float) else vv) for kk, vv in asdict(v).items()} for k, v in self.loops.items()},
+            "loops": {
+                k: {kk: (round(vv, 3) if isinstance(vv, float) else vv) for kk, vv in asdict(v).items()}
+                for k, v in self.loops.items()
+            },
             "faults": list(self.faults),
             "bus_health": self.bus_health,
             "e_threshold": self.e_threshold,

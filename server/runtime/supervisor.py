@@ -17,8 +17,9 @@ collect` run the runtime in lockstep this way: it is the only gait loop.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from control.fusion import Controller
 from control.tactile import StepScheduler, TactileController

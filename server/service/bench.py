@@ -12,55 +12,11 @@ import contextlib
 import json
 import subprocess
 import sys
-import textwrap
 import time
 from typing import Any
 
 from server.runtime.snapshot import Mode
 from server.service.serve import serve, settings_and_runtime
-
-
-_CLIENTS = textwrap.dedent(
-    """
-    import asyncio, json, sys, time
-    import httpx2, websockets
-
-    dash, rest, n, hz, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
-
-    async def viewer(i, out):
-        async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=["viser-v" + sys.argv[6]] if sys.argv[6] else None) as ws:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                try:
-                    m = await asyncio.wait_for(ws.recv(), timeout=max(0.05, end - time.monotonic()))
-                except asyncio.TimeoutError:
-                    break
-                out[i] += len(m)
-
-    async def poller(lat):
-        async with httpx2.AsyncClient(base_url=rest, timeout=5.0) as c:
-            period = 1.0 / hz
-            nxt = time.monotonic()
-            end = nxt + seconds
-            while nxt < end:
-                t0 = time.perf_counter()
-                r = await c.get("/api/status")
-                r.raise_for_status()
-                lat.append((time.perf_counter() - t0) * 1000.0)
-                nxt += period
-                await asyncio.sleep(max(0.0, nxt - time.monotonic()))
-
-    async def main():
-        out = [0] * n
-        lat = []
-        await asyncio.gather(*(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)]))
-        lat.sort()
-        p = lambda q: lat[min(len(lat) - 1, int(q * len(lat)))] if lat else None
-        print(json.dumps({"bytes_per_client": out, "polls": len(lat), "rest_p50_ms": p(0.5), "rest_p99_ms": p(0.99)}))
-
-    asyncio.run(main())
-    """
-)
 
 
 def _viser_version() -> str:
@@ -87,8 +43,17 @@ def run_bench(args: argparse.Namespace) -> int:
             await asyncio.sleep(settings.gait.stand_s + 2.0)  # standing calibration, first cycles
             base = rt.snapshot().loops["gait"]
             proc = await asyncio.create_subprocess_exec(
-                sys.executable, "-c", _CLIENTS, links["dashboard"], links["rest"], str(args.clients), str(args.poll_hz), str(args.seconds), _viser_version(),
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                sys.executable,
+                "-m",
+                "server.service.bench_clients",
+                links["dashboard"],
+                links["rest"],
+                str(args.clients),
+                str(args.poll_hz),
+                str(args.seconds),
+                _viser_version(),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
             )
             samples = []
             t_end = time.monotonic() + args.seconds + 1.0
@@ -96,7 +61,11 @@ def run_bench(args: argparse.Namespace) -> int:
                 await asyncio.sleep(1.0)
                 samples.append(rt.snapshot().loops["gait"])
             out, err = await proc.communicate()
-            client = json.loads(out.decode().strip().splitlines()[-1]) if proc.returncode == 0 and out.strip() else {"error": err.decode()[-500:]}
+            client = (
+                json.loads(out.decode().strip().splitlines()[-1])
+                if proc.returncode == 0 and out.strip()
+                else {"error": err.decode()[-500:]}
+            )
             last = rt.snapshot().loops["gait"]
             n = last.ticks - base.ticks
             meter = rt.meters["gait"]  # per-tick lateness of exactly the measured ticks
@@ -122,21 +91,33 @@ def run_bench(args: argparse.Namespace) -> int:
                     "dashboard_bytes_per_client": client.get("bytes_per_client"),
                     "rest_poll_hz": args.poll_hz,
                     "rest_polls": client.get("polls"),
-                    "rest_p50_ms": None if client.get("rest_p50_ms") is None else round(client["rest_p50_ms"], 2),
-                    "rest_p99_ms": None if client.get("rest_p99_ms") is None else round(client["rest_p99_ms"], 2),
+                    "rest_p50_ms": None
+                    if client.get("rest_p50_ms") is None
+                    else round(float(client["rest_p50_ms"]), 2),
+                    "rest_p99_ms": None
+                    if client.get("rest_p99_ms") is None
+                    else round(float(client["rest_p99_ms"]), 2),
                     "rerun": not args.no_rerun,
                     "world": args.world or settings.service.world,
                     "running": rt.snapshot().running,
                     "gait_cycles": rt.snapshot().gait_cycle,
                     "clients_error": client.get("error"),
-                    "note": "lateness of each gait tick's start against its deadline (live clock), over the ticks while the clients ran",
+                    "note": (
+                        "lateness of each gait tick's start against its deadline (live clock), over the ticks "
+                        "while the clients ran"
+                    ),
                 }
             )
 
         d = asyncio.create_task(drive())
         await serve(
-            rt, host=host, port=0, dashboard_port=0, rerun_port=None if args.no_rerun else 0,
-            seconds=args.seconds + settings.gait.stand_s + 6.0, on_ready=lambda links: ready.set_result(links),
+            rt,
+            host=host,
+            port=0,
+            dashboard_port=0,
+            rerun_port=None if args.no_rerun else 0,
+            seconds=args.seconds + settings.gait.stand_s + 6.0,
+            on_ready=lambda links: ready.set_result(links),
         )
         if not d.done():
             d.cancel()

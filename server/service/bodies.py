@@ -40,7 +40,7 @@ class FaultBody(_Body):
 
 
 class PushBody(_Body):
-    yaw_deg: float = Field(ge=-180, le=180, description="Yaw disturbance [deg], CCW positive (\"turned by hand\")")
+    yaw_deg: float = Field(ge=-180, le=180, description='Yaw disturbance [deg], CCW positive ("turned by hand")')
 
 
 class PlaceBody(_Body):
@@ -51,12 +51,22 @@ class PlaceBody(_Body):
 
 class LearningStartBody(_Body):
     terrains: list[str] = Field(
-        min_length=2, description="Sub-terrain labels in the order they are walked, Table 5.1 naming: 'grass', 'grass-asphalt' (left legs - right legs)"
+        min_length=2,
+        description=(
+            "Sub-terrain labels in the order they are walked, Table 5.1 naming: 'grass', 'grass-asphalt' (left "
+            "legs - right legs)"
+        ),
     )
-    cycles: int | None = Field(None, ge=1, description="Straight gait cycles per terrain; null = learning.cycles_per_terrain")
-    drive: Literal["semi-autonomous", "manual"] | None = Field(None, description="Who walks the robot; null = learning.drive")
+    cycles: int | None = Field(
+        None, ge=1, description="Straight gait cycles per terrain; null = learning.cycles_per_terrain"
+    )
+    drive: Literal["semi-autonomous", "manual"] | None = Field(
+        None, description="Who walks the robot; null = learning.drive"
+    )
     out: str | None = Field(
-        None, min_length=1, description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>"
+        None,
+        min_length=1,
+        description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>",
     )
 
 
@@ -86,8 +96,6 @@ def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, l
         out.append({"field": field, "message": msg})
     first = out[0] if out else {"field": "body", "message": "invalid"}
     return f"{first['field']}: {first['message']}", out
-
-
 
 
 def field_errors(errors: list[Any], request_locs: bool = True) -> tuple[str, list[dict[str, str]]]:

@@ -16,7 +16,8 @@ import os
 import signal
 import socket
 import sys
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from server.config.settings import Settings
 from server.runtime.interface import RuntimeInterface
@@ -46,7 +47,7 @@ class _Server:
 
         class S(uvicorn.Server):
             @contextlib.contextmanager
-            def capture_signals(self):  # type: ignore[override]
+            def capture_signals(self):  # type: ignore[no-untyped-def]
                 yield
 
         return S(config)
@@ -167,8 +168,8 @@ def settings_and_runtime(args: argparse.Namespace) -> tuple[Settings, Any]:
     settings = Settings.load(getattr(args, "config", None) or os.environ.get("HEXROAD_CONFIG"))
     port = getattr(args, "serial", None) or settings.bus.port
     if port:  # the real robot (or `hexroad sim bus`): server/robot/hardware.py
-        from server.runtime.supervisor import Runtime
         from server.robot.interfaces import ServoBusError
+        from server.runtime.supervisor import Runtime
 
         try:
             return settings, Runtime.for_serial(port, settings, _camera_source(getattr(args, "camera", "auto")))

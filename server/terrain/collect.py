@@ -61,14 +61,15 @@ one JSON line; a kill -9 loses at most the cycle in progress.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from perception.terrain.classes import ClassMap
 from server.config.settings import Settings
+from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
 from server.terrain.stations import STATIONS, draw_station, station_pose
 
@@ -128,9 +129,23 @@ class _TickRecorder:
 class _Collector:
     """The driver and cycle hook of a collection run: stations, turn requests, judging, writing."""
 
-    def __init__(self, rt, writer, world, cycles: int, rng: np.random.Generator, *, seed: int, episode_cycles: int,
-                 warmup_cycles: int, turn_mix: float, purity: float, stations: tuple[str, ...], class_map: ClassMap,
-                 progress: Callable[[int, CollectStats], None] | None) -> None:
+    def __init__(
+        self,
+        rt,
+        writer,
+        world,
+        cycles: int,
+        rng: np.random.Generator,
+        *,
+        seed: int,
+        episode_cycles: int,
+        warmup_cycles: int,
+        turn_mix: float,
+        purity: float,
+        stations: tuple[str, ...],
+        class_map: ClassMap,
+        progress: Callable[[int, CollectStats], None] | None,
+    ) -> None:
         self.rt, self.writer, self.world, self.cycles, self.rng = rt, writer, world, cycles, rng
         self.seed, self.warmup, self.want = seed, warmup_cycles, warmup_cycles + episode_cycles
         self.turn_mix, self.purity, self.stations, self.class_map = turn_mix, purity, stations, class_map
@@ -152,7 +167,7 @@ class _Collector:
         self.placed = station_pose(self.world, self.station)
         # In the gait loop, between a tick and the physics step (lockstep): the robot is put down
         # here, keeping the physics clock (Runtime.place restarts it at 0; the clock would replay it).
-        self.rt.backend.sim.place(*self.placed, keep_time=True)
+        simulated(self.rt.backend).place(*self.placed, keep_time=True)
         self.stats.episodes += 1
         now = self.rt.clock.now()
         self.walk_at, self.deadline = now + self.stand_s, now + self.budget_s
@@ -259,9 +274,19 @@ def collect(
     try:
         with DatasetWriter(out, world=world.name, session=session) as writer:
             c = _Collector(
-                rt, writer, world, cycles, np.random.default_rng(seed), seed=seed, episode_cycles=episode_cycles,
-                warmup_cycles=warmup_cycles, turn_mix=turn_mix, purity=purity, stations=stations,
-                class_map=class_map, progress=progress,
+                rt,
+                writer,
+                world,
+                cycles,
+                np.random.default_rng(seed),
+                seed=seed,
+                episode_cycles=episode_cycles,
+                warmup_cycles=warmup_cycles,
+                turn_mix=turn_mix,
+                purity=purity,
+                stations=stations,
+                class_map=class_map,
+                progress=progress,
             )
             sim0 = rt.clock.now()
             c.next_episode()

@@ -13,7 +13,7 @@ import numpy as np
 
 from server.config.settings import Settings
 from server.resources import MODELS_DIR
-from server.robot.interfaces import Frame, GroundTruth, ServoBus
+from server.robot.interfaces import Backend, Frame, GroundTruth, ServoBus
 from server.robot.sim.bus import SimServoBus
 from server.robot.sim.camera import SimCamera
 from server.robot.sim.simulator import SimRobot
@@ -125,3 +125,10 @@ class SimBackend:
     def close(self) -> None:
         if self.camera is not None:
             self.camera.close()
+
+
+def simulated(backend: Backend) -> SimRobot:
+    """The simulator behind ``backend``; TypeError on the real robot (for sim-only experiments)."""
+    if not isinstance(backend, SimBackend):
+        raise TypeError(f"needs the simulated robot, got the {backend.kind} backend")
+    return backend.sim

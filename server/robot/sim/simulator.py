@@ -8,21 +8,20 @@ copy of the state (``state_copy``) in its own thread (sim/camera.py).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from control.gait.kinematics import RAD_PER_TICK, LegGeometry  # noqa: E402
-from control.gait.tripod import neutral_stance  # noqa: E402
-from perception.records import LEGS  # noqa: E402
-from server.config.settings import Settings  # noqa: E402
-from server.robot.interfaces import GroundTruth  # noqa: E402  (re-exported: the sim's record)
-from server.robot.sim.scene import FOOT_RADIUS_M, SceneOptions, fill_hfields, scene_xml, terrain_grid  # noqa: E402
-from server.robot.sim.servo_model import AX12Params, torque  # noqa: E402
-from server.robot.sim.world import World, generic_class, sub_terrain_label  # noqa: E402
+from control.gait.kinematics import RAD_PER_TICK, LegGeometry
+from control.gait.tripod import neutral_stance
+from perception.records import LEGS
+from server.config.settings import Settings
+from server.robot.interfaces import GroundTruth
+from server.robot.sim.scene import FOOT_RADIUS_M, SceneOptions, fill_hfields, scene_xml, terrain_grid
+from server.robot.sim.servo_model import AX12Params, torque
+from server.robot.sim.world import World, generic_class, sub_terrain_label
 
 
 def _wrap(a: float) -> float:

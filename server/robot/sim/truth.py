@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -35,7 +35,7 @@ class CycleTruth:
     heading_error_deg: float
 
     @classmethod
-    def of(cls, cycle: GaitCycle, ticks: Sequence[GroundTruth]) -> "CycleTruth":
+    def of(cls, cycle: GaitCycle, ticks: Sequence[GroundTruth]) -> CycleTruth:
         """The truth of ``cycle`` from the ground truth at each of its ticks (at least one)."""
         terrain_class, sub, all_on = summarise_truth(ticks)
         last = ticks[-1]

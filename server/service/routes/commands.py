@@ -7,13 +7,21 @@ import json
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.runtime.interface import RuntimeInterface
-from server.service.bodies import ControllerBody, ModeBody, TeleopBody, TerrainModelPath, field_errors, ok, teleop_limits
+from server.service.bodies import (
+    ControllerBody,
+    ModeBody,
+    TeleopBody,
+    TerrainModelPath,
+    field_errors,
+    ok,
+    teleop_limits,
+)
 
 
 def router(runtime: RuntimeInterface) -> APIRouter:
@@ -50,21 +58,32 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         for name, value, unit in (("speed", body.speed, "m/s"), ("turn_rate", body.turn_rate, "rad/s")):
             if abs(value) > lim[name] * (1 + 1e-9):
                 raise HTTPException(
-                    422, detail=f"{name}: {value:g} {unit} is beyond the gait's limit ±{lim[name]:.4g} {unit} (gait.max_step_m, gait.max_turn_deg per half cycle)"
+                    422,
+                    detail=(
+                        f"{name}: {value:g} {unit} is beyond the gait's limit ±{lim[name]:.4g} {unit} "
+                        "(gait.max_step_m, gait.max_turn_deg per half cycle)"
+                    ),
                 )
         runtime.teleop(body.speed, body.turn_rate)
         return ok("teleop", speed=body.speed, turn_rate=body.turn_rate)
+
     @router.get("/api/params", tags=["parameters"])
     async def get_params() -> dict:
         """Every parameter, by section (see docs/parameters.md)."""
         return runtime.get_params()
 
     @router.patch("/api/params", tags=["parameters"])
-    async def patch_params(changes: dict[str, dict[str, Any]] = Body(examples=[{"tactile": {"kp": 0.4}}])) -> dict:
+    async def patch_params(
+        changes: Annotated[dict[str, dict[str, Any]], Body(examples=[{"tactile": {"kp": 0.4}}])],
+    ) -> dict:
         """Change parameters: ``{"section": {"field": value}}``, validated as a whole; returns the new values."""
         new = runtime.set_params(changes)
         changed = {sec: {k: new.get(sec, {}).get(k, v) for k, v in fields.items()} for sec, fields in changes.items()}
-        return {"ok": True, "changed": changed, "applies": "at the next gait tick (gait and simulator geometry: at the next start of the service)"}
+        return {
+            "ok": True,
+            "changed": changed,
+            "applies": "at the next gait tick (gait and simulator geometry: at the next start of the service)",
+        }
 
     @router.post("/api/terrain-model", tags=["parameters"])
     async def terrain_model(request: Request) -> dict:
@@ -90,7 +109,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
                 raise
             return ok("terrain-model", path=str(path), uploaded_bytes=len(data))
         if ctype != "application/json":
-            raise HTTPException(415, detail="body: send JSON {\"path\": ...} or the file as application/octet-stream")
+            raise HTTPException(415, detail='body: send JSON {"path": ...} or the file as application/octet-stream')
         try:
             raw = await request.json()
         except (json.JSONDecodeError, UnicodeDecodeError) as e:

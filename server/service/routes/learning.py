@@ -28,7 +28,9 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         if body.out is not None:  # a client may name a session, not write anywhere on the server
             rel = Path(body.out)
             if rel.is_absolute() or ".." in rel.parts:
-                raise HTTPException(422, detail=f"out: {body.out!r} must be a relative name under learning.out_root, without '..'")
+                raise HTTPException(
+                    422, detail=f"out: {body.out!r} must be a relative name under learning.out_root, without '..'"
+                )
             out = Path(runtime.settings.learning.out_root) / rel
         view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, out)
         return {"ok": True, "learning": view}

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi import APIRouter
 from fastapi.responses import FileResponse, HTMLResponse
-from pathlib import Path
 
 
 def router(links: dict[str, str], static_dir: Path) -> APIRouter:
@@ -12,8 +13,12 @@ def router(links: dict[str, str], static_dir: Path) -> APIRouter:
 
     @router.get("/", response_class=HTMLResponse, include_in_schema=False)
     async def index() -> str:
-        items = [("Teleop (keyboard, gamepad)", "/teleop"), ("REST API (OpenAPI)", "/docs"), ("Status (JSON)", "/api/status")]
-        items += [(k, v) for k, v in links.items()]
+        items = [
+            ("Teleop (keyboard, gamepad)", "/teleop"),
+            ("REST API (OpenAPI)", "/docs"),
+            ("Status (JSON)", "/api/status"),
+        ]
+        items += list(links.items())
         lis = "".join(f'<li><a href="{u}">{n}</a></li>' for n, u in items)
         return f"<!doctype html><title>hexroad</title><h1>hexroad</h1><ul>{lis}</ul>"
 

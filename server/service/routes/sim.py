@@ -37,7 +37,9 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         if world is not None and not world.contains(body.x, body.y):
             x0, y0, x1, y1 = world.bounds
             field = "x" if not (x0 <= body.x <= x1) else "y"
-            raise HTTPException(422, detail=f"{field}: ({body.x}, {body.y}) is off the map x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f}")
+            raise HTTPException(
+                422, detail=f"{field}: ({body.x}, {body.y}) is off the map x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f}"
+            )
         runtime.place(body.x, body.y, body.heading_deg)
         return ok("place", x=body.x, y=body.y, heading_deg=body.heading_deg)
 

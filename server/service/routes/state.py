@@ -48,8 +48,13 @@ def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
         frame = runtime.snapshot().frame
         if frame is None:
             raise HTTPException(404, detail="camera: no frame yet")
-        ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(frame.rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, runtime.settings.service.jpeg_quality])
+        _, buf = cv2.imencode(
+            ".jpg",
+            np.ascontiguousarray(frame.rgb[..., ::-1]),
+            [cv2.IMWRITE_JPEG_QUALITY, runtime.settings.service.jpeg_quality],
+        )
         return Response(buf.tobytes(), media_type="image/jpeg", headers={"X-Frame-Index": str(frame.index)})
+
     def _period(hz: float | None) -> float:
         top = runtime.settings.service.status_hz
         return 1.0 / min(hz or top, top)

@@ -1,5 +1,6 @@
 """The settings model: defaults from the seed, TOML and environment sources, clear errors."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -62,6 +63,7 @@ def test_bad_settings_files_name_file_and_field(tmp_path, body, needle):
 def test_every_parameter_is_documented_and_the_reference_table_is_current():
     table = parameter_table()
     for section, sf in Settings.model_fields.items():
+        assert sf.annotation is not None
         for name, f in sf.annotation.model_fields.items():
             assert f.description, f"{section}.{name} has no description"
             assert f"`{section}.{name}`" in table
@@ -72,7 +74,9 @@ def test_every_parameter_is_documented_and_the_reference_table_is_current():
 def test_cli_config_error_is_one_line(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("[tactile]\nkp = 'x'\n")
-    r = subprocess.run([sys.executable, "-m", "server.cli.main", "--config", str(f), "config", "show"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "server.cli.main", "--config", str(f), "config", "show"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "tactile.kp" in r.stderr
 
 
@@ -115,11 +119,11 @@ def test_an_out_of_bounds_parameter_is_refused_naming_the_field(section, name, v
     with pytest.raises(ConfigError, match=rf"{section}\.{name}: "):
         Settings.load(f)
     s = Settings()
-    with pytest.raises(ValidationError, match=name):
+    with pytest.raises(ValidationError, match=re.escape(name)):
         setattr(getattr(s, section), name, value)  # validate_assignment
     assert getattr(s, section).params() == dict(PARAM_SECTIONS)[section]()  # unchanged
 
 
 def test_sections_forbid_unknown_fields():
-    with pytest.raises(ConfigError, match="gait.max_stride"):
+    with pytest.raises(ConfigError, match=r"gait\.max_stride"):
         Settings.load(None, gait={"max_stride": 1.0})

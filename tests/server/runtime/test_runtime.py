@@ -7,6 +7,7 @@ import pytest
 
 from server.config.settings import Settings
 from server.experiments.follow import follow
+from server.robot.sim.backend import simulated
 from server.runtime.supervisor import Runtime
 
 
@@ -61,7 +62,7 @@ def test_stop_halts_the_gait_within_one_tick(rt):
 
 
 def test_teleop_moves_the_robot_and_the_deadman_stops_it(rt):
-    x0 = rt.backend.sim.pose()[0]
+    x0 = simulated(rt.backend).pose()[0]
     rt.teleop(0.03, 0.0)
     run(rt, 0.1)
     assert rt.snapshot().mode == "teleop" and rt.snapshot().steering == (0.03, 0.0)
@@ -70,7 +71,7 @@ def test_teleop_moves_the_robot_and_the_deadman_stops_it(rt):
     for _ in range(30):  # keep the command alive as a browser would
         rt.teleop(0.03, 0.0)
         run(rt, 0.3)
-    assert rt.backend.sim.pose()[0] - x0 > 0.1
+    assert simulated(rt.backend).pose()[0] - x0 > 0.1
 
 
 def test_lockstep_runs_are_deterministic_by_seed():

@@ -26,8 +26,20 @@ def test_default_model_is_shipped_small_and_loads():
     assert {"asphalt", "wood"} <= model.class_map.road
     assert model.class_map.generic("gravel") == "Off"  # grey like the road, but off it
     subs = set(model.sub_labels)
-    for lab in ("asphalt", "grass", "dirt", "grass-asphalt", "asphalt-dirt", "gravel", "gravel-asphalt",
-                "asphalt-grass", "wood", "pillows", "pillows-wood", "wood-pillows"):
+    for lab in (
+        "asphalt",
+        "grass",
+        "dirt",
+        "grass-asphalt",
+        "asphalt-dirt",
+        "gravel",
+        "gravel-asphalt",
+        "asphalt-grass",
+        "wood",
+        "pillows",
+        "pillows-wood",
+        "wood-pillows",
+    ):
         assert lab in subs, lab
     assert model.metadata["cv_accuracy"] >= 0.962
 

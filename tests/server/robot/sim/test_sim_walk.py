@@ -15,6 +15,7 @@ from perception.records import FEMUR, TIBIA, TRIPLE_A, TRIPLE_B, joint
 from server.cli.main import main
 from server.config.settings import Settings
 from server.experiments.walk import ConstantWalk
+from server.robot.sim.backend import simulated
 from server.robot.sim.world import load_world
 
 SPEED = Settings().gait.default_speed_m_s
@@ -35,7 +36,9 @@ def walker(world: str, pose=None, seed=0, speed=SPEED, turn=0.0, on_tick=None) -
 def test_same_seed_same_trajectory_different_seed_different():
     def trajectory(seed):
         poses = []
-        w = walker("park-straight", seed=seed, on_tick=lambda ev: poses.append(w.rt.backend.sim.data.qpos.copy()))
+        w = walker(
+            "park-straight", seed=seed, on_tick=lambda ev: poses.append(simulated(w.rt.backend).data.qpos.copy())
+        )
         w.run(5.0)
         w.close()
         return np.array(poses), [c.samples[-1].present for c in w.cycles] or [w.rt.gait.goals]
@@ -85,7 +88,7 @@ def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_
         prev[0] = ph
 
     w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0), on_tick=on_tick)
-    g, robot = w.rt.gait, w.rt.backend.sim
+    g, robot = w.rt.gait, simulated(w.rt.backend)
     w.run(25.0)
     gt = robot.ground_truth()
     assert gt.foot_terrain.count("gravel") >= 4, gt.foot_terrain  # it is on the verge now
@@ -111,7 +114,7 @@ def test_front_leg_errors_differ_between_asphalt_grass_dirt_and_the_borders():
         per = []
         for c, truth in zip(w.cycles[1:], w.truths[1:]):  # the first cycle starts from the standing pose
             assert truth.sub_terrain == name
-            t, ph, err = c.arrays(joints)
+            _, ph, err = c.arrays(joints)
             per.append([err[ph == p].mean(axis=0) for p in range(8)])
         assert len(per) >= 3
         stats[name] = np.array(per)  # (cycles, 8 phases, 4 joints)
