@@ -33,8 +33,8 @@ class FakeRuntime:
         self.calls: list[tuple] = []
         self._lock = threading.Lock()
         self._closed = threading.Event()
-        self.mode = Mode.IDLE
-        self.controller = Controller.FUSED
+        self.mode: str = Mode.IDLE
+        self.controller: str = Controller.FUSED
         self.running = False
         self.teleop_cmd = (0.0, 0.0)
         self._teleop_at = 0.0

@@ -8,6 +8,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -112,7 +113,8 @@ def walk(args: argparse.Namespace) -> int:
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise ValueError(f"--seconds must be a positive number, got {args.seconds}")
     settings = Settings.load(args.config)
-    recorder = writer = None
+    recorder: Any = None
+    writer: Any = None  # cv2.VideoWriter
     frames = 0
     last_frame = None
 
@@ -146,7 +148,7 @@ def walk(args: argparse.Namespace) -> int:
         if args.video:
             import cv2
 
-            fourcc = cv2.VideoWriter_fourcc(*("mp4v" if args.video.suffix == ".mp4" else "MJPG"))
+            fourcc = cv2.VideoWriter.fourcc(*("mp4v" if args.video.suffix == ".mp4" else "MJPG"))
             args.video.parent.mkdir(parents=True, exist_ok=True)
             size = (settings.camera.width, settings.camera.height)
             writer = cv2.VideoWriter(str(args.video), fourcc, settings.camera.fps, size)

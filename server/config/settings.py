@@ -82,7 +82,7 @@ class ServoSettings(_Section):
     frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
 
 
-class GaitSettings(_params_section(GaitParams)):
+class GaitSettings(_params_section(GaitParams)):  # type: ignore[misc]  # built by create_model: mypy cannot follow
     """Adaptive tripod gait (§2.2.2)."""
 
     # Not a parameter of the gait: the runtime's command in autonomous modes.
@@ -159,7 +159,7 @@ class TerrainSettings(_Section):
         return g
 
 
-class TactileSettings(_params_section(TactileParams)):
+class TactileSettings(_params_section(TactileParams)):  # type: ignore[misc]  # built by create_model: mypy cannot follow
     """Tactile road following (§4.2.2, defaults from §5.2.1)."""
 
     def params(self) -> TactileParams:
@@ -267,7 +267,7 @@ class QualitySettings(_Section):
     )
 
 
-class FusionSettings(_params_section(FusionParams)):
+class FusionSettings(_params_section(FusionParams)):  # type: ignore[misc]  # built by create_model: mypy cannot follow
     """Switching between the visual and tactile controllers (§4.4.2-4.4.3); see control/fusion.py."""
 
     def params(self) -> FusionParams:

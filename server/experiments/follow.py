@@ -38,6 +38,7 @@ def follow(
     if scenario is None and world is None:
         raise ValueError("follow: give a world or a scenario")
     world_src = scenario.world_source if scenario is not None else world
+    assert world_src is not None
     start = start if start is not None else (scenario.start if scenario is not None else None)
     seconds = seconds if seconds is not None else (scenario.duration_s if scenario is not None else 120.0)
     if not (seconds > 0 and math.isfinite(seconds)):

@@ -18,6 +18,7 @@ from perception.records import GaitCycle
 from server.config.settings import Settings
 from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
+from server.robot.sim.world import World
 from server.runtime.rows import CycleEvent, TickEvent
 from server.runtime.supervisor import Runtime
 
@@ -37,7 +38,7 @@ class ConstantWalk:
     @classmethod
     def start(
         cls,
-        world: str | Path,
+        world: str | Path | World,
         settings: Settings | None = None,
         *,
         speed: float | None = None,
@@ -58,6 +59,7 @@ class ConstantWalk:
         return walk
 
     def _tick(self, ev: TickEvent) -> None:
+        assert ev.truth is not None  # the simulator knows it
         self.headings.append(ev.truth.pose[2])
         if ev.out.sample is not None:
             self.max_roll = max(self.max_roll, abs(ev.truth.roll))

@@ -47,6 +47,8 @@ def learn_in_sim(
     try:
         run = lambda s: asyncio.run(rt.run(seconds=s))  # noqa: E731
         rt.start_learning(list(terrains), cycles, drive, out)
+        session = rt.learning
+        assert session is not None
         rt.teleop(settings.gait.default_speed_m_s, 0.0)
         run(0.1)
         for k, terrain in enumerate(terrains):
@@ -54,20 +56,20 @@ def learn_in_sim(
                 rt.learning_action("place")
                 rt.learning_action("placed")
                 t_end = rt.clock.now() + round_limit_s
-                while rt.learning.wizard.state.value == "collect":
+                while session.wizard.state.value == "collect":
                     if rt.clock.now() > t_end:
-                        raise ValueError(f"sim learn: {terrain}: no {rt.learning.plan.cycles} straight cycles in {round_limit_s:.0f} s")
+                        raise ValueError(f"sim learn: {terrain}: no {session.plan.cycles} straight cycles in {round_limit_s:.0f} s")
                     run(2.0)
-                on, n = rt.learning.truth
+                on, n = session.truth
                 per_round.append({"terrain": terrain, "round": r + 1, "cycles": n, "on_terrain_by_ground_truth": on})
                 rt.learning_action("more" if r < rounds - 1 else "next")
         rt.learning_action("train")
         t_end = time.monotonic() + train_limit_s
-        while rt.learning.wizard.state.value == "training" and time.monotonic() < t_end:
+        while session.wizard.state.value == "training" and time.monotonic() < t_end:
             run(0.5)
             time.sleep(0.1)
         run(0.1)
-        view = dict(rt.learning.view())  # the session caches its view: a copy to add to
+        view = dict(session.view())  # the session caches its view: a copy to add to
         view.update(
             world=rt.world.name, seed=seed, rounds=per_round, sim_s=round(rt.clock.now(), 1),
             wall_s=round(time.monotonic() - t0, 1),

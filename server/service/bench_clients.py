@@ -11,12 +11,13 @@ import time
 
 import httpx2
 import websockets
+from websockets.typing import Subprotocol
 
 dash, rest, n, hz, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 
 
 async def viewer(i, out):
-    protocols = ["viser-v" + sys.argv[6]] if sys.argv[6] else None
+    protocols = [Subprotocol("viser-v" + sys.argv[6])] if sys.argv[6] else None
     async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=protocols) as ws:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -43,7 +44,7 @@ async def poller(lat):
 
 async def main():
     out = [0] * n
-    lat = []
+    lat: list[float] = []
     await asyncio.gather(*(viewer(i, out) for i in range(n)), *([poller(lat)] if hz > 0 else [asyncio.sleep(seconds)]))
     lat.sort()
 

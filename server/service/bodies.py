@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -12,9 +12,16 @@ from server.learning.session import LEARNING_ACTIONS
 from server.robot.interfaces import CameraFault
 from server.runtime.snapshot import Mode
 
-ModeName = Literal[tuple(m.value for m in Mode)]  # type: ignore[valid-type]
-ControllerName = Literal[tuple(c.value for c in Controller)]  # type: ignore[valid-type]
-FaultKind = Literal[tuple(f.value for f in CameraFault)]  # type: ignore[valid-type]
+# The enums' values as Literals: the OpenAPI schema lists them inline and pydantic names them in its
+# errors. A type checker cannot evaluate a Literal built at run time; for it they are plain str.
+if TYPE_CHECKING:
+    ModeName: TypeAlias = str
+    ControllerName: TypeAlias = str
+    FaultKind: TypeAlias = str
+else:
+    ModeName = Literal[tuple(m.value for m in Mode)]
+    ControllerName = Literal[tuple(c.value for c in Controller)]
+    FaultKind = Literal[tuple(f.value for f in CameraFault)]
 
 
 class _Body(BaseModel):
@@ -70,7 +77,10 @@ class LearningStartBody(_Body):
     )
 
 
-LearningAction = Literal[LEARNING_ACTIONS]  # type: ignore[valid-type]
+if TYPE_CHECKING:
+    LearningAction = str
+else:
+    LearningAction = Literal[LEARNING_ACTIONS]
 
 
 class TerrainModelPath(_Body):

@@ -47,7 +47,7 @@ class _Server:
 
         class S(uvicorn.Server):
             @contextlib.contextmanager
-            def capture_signals(self):  # type: ignore[no-untyped-def]
+            def capture_signals(self):
                 yield
 
         return S(config)

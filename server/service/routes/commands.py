@@ -85,8 +85,8 @@ def router(runtime: RuntimeInterface) -> APIRouter:
             "applies": "at the next gait tick (gait and simulator geometry: at the next start of the service)",
         }
 
-    @router.post("/api/terrain-model", tags=["parameters"])
-    async def terrain_model(request: Request) -> dict:
+    @router.post("/api/terrain-model", tags=["parameters"], response_model=None)
+    async def terrain_model(request: Request) -> dict[str, Any] | JSONResponse:
         """Load a terrain model: JSON ``{"path": "..."}`` (a file on the server) or the file itself
         as the body with ``Content-Type: application/octet-stream``. A bad file keeps the old model."""
         ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()

@@ -36,9 +36,9 @@ def walker(world: str, pose=None, seed=0, speed=SPEED, turn=0.0, on_tick=None) -
 def test_same_seed_same_trajectory_different_seed_different():
     def trajectory(seed):
         poses = []
-        w = walker(
-            "park-straight", seed=seed, on_tick=lambda ev: poses.append(simulated(w.rt.backend).data.qpos.copy())
-        )
+        robot: list = []  # the walk's simulator, once it exists
+        w = walker("park-straight", seed=seed, on_tick=lambda ev: poses.append(robot[0].data.qpos.copy()))
+        robot.append(simulated(w.rt.backend))
         w.run(5.0)
         w.close()
         return np.array(poses), [c.samples[-1].present for c in w.cycles] or [w.rt.gait.goals]
@@ -78,8 +78,8 @@ def test_a_turn_rate_bends_the_path_accordingly(capsys, turn):
 def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_finds_ground():
     """park-gravel's left verge is gravel 3 cm above the road: walk onto it at 60° to the road."""
     hw = load_world("park-gravel").half_width
-    prev = [None]
-    ends = []  # (lowered triple, foot contacts) at the end of each D phase
+    prev: list[int | None] = [None]
+    ends: list[tuple] = []  # (lowered triple, foot contacts) at the end of each D phase
 
     def on_tick(ev):
         ph = g.phase
