@@ -30,14 +30,14 @@ from control.tactile import StepScheduler, TactileController, turn_rate
 from perception.records import GaitCycle
 from perception.terrain.features import CycleWindow, FeatureError, cycle_features
 from server.config.settings import Settings
-from server.robot.interfaces import Backend, Frame, GroundTruth, ServoBusError
-from server.robot.servo_map import SERVO_IDS
+from server.robot.interfaces import Backend, Frame, GroundTruth
 from server.robot.sim.truth import summarise_truth
 from server.runtime.clock import Clock
 from server.runtime.commands import CommandQueue
 from server.runtime.meters import LoopMeter, next_tick
 from server.runtime.publish import TrackView, snapshot_of
 from server.runtime.rows import CycleEvent, CycleRow, TickEvent
+from server.runtime.servos import ServoLink
 from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot, TrackPoint, VisionView
 from server.runtime.wizard import WizardLink
 from server.vision.facade import Vision
@@ -83,14 +83,13 @@ class Loops:
         self.frame: Frame | None = None
         self.steer = (0.0, 0.0)
         self.classify_next = True
-        self.present: dict[int, float] = {}
+        self.servos = ServoLink(backend, self.gait, self.log, self.call)
         self.cycle_truth: list[GroundTruth] = []
         self.track: collections.deque[TrackPoint] = collections.deque(maxlen=TRACK_POINTS)
         self.track_view = TrackView()
         self.events: collections.deque[str] = collections.deque(maxlen=50)
         self.scenario: list[Any] = []
         self.fault_until: float | None = None
-        self.torque_off = False
         self.first_cycle = 0  # index of the first cycle after a standstill (not classified)
         self.meters = {
             "gait": LoopMeter("gait", settings.gait.tick_hz),
@@ -182,14 +181,13 @@ class Loops:
         elif self.mode == Mode.AUTONOMOUS and self.gait.phase is None:
             # Between gait cycles: the active controller commands the next one (§4.2.3 alternation).
             self.command_cycle(*(self.driver() if self.driver is not None else self._command_for_next_cycle()))
-        present = await self._read_servos()
-        await self._guard_bus()
+        present = await self.servos.read()
+        await self.servos.guard()
         was_walking = self.gait.stage is Stage.WALK
         out = self.gait.step(t, present)
         if not was_walking and self.gait.stage is Stage.WALK:
             self.first_cycle = self.gait.cycle_index
-        goals = {SERVO_IDS[j]: int(round(g)) for j, g in enumerate(out.goals)}
-        await self.call(self.backend.bus.sync_write_goals, goals)
+        await self.servos.write(out.goals)
         gt = self.backend.ground_truth()
         if gt is not None and out.sample is not None:
             self.cycle_truth.append(gt)
@@ -205,30 +203,6 @@ class Loops:
             controls.set_camera_fault(None)
         self.fault_until = None
         self.log("fault cleared")
-
-    async def _read_servos(self) -> dict[int, float]:
-        need = self.gait.reads_needed()
-        try:
-            readings = await self.call(self.backend.bus.read_present, [SERVO_IDS[j] for j in need])
-        except ServoBusError as e:
-            self.log(f"bus: {e}")
-            readings = {}
-        self.present = {j: float(readings[SERVO_IDS[j]].position) for j in need if SERVO_IDS[j] in readings}
-        return self.present
-
-    async def _guard_bus(self) -> None:
-        """Halt on a bus fault; torque off when the faults call for it (hardware.py's rules)."""
-        health = self.backend.health()
-        if health != "ok" and self.gait.stage is not Stage.HALT:
-            self.gait.halt()
-            self.log(f"bus health {health}: halted")
-        if health == "torque_off" and not self.torque_off:
-            # also after a "stand" halt or a user's stop: a fault on a second leg still torques off
-            await self.call(self.backend.bus.set_torque, False, None)
-            self.torque_off = True
-            self.log("bus health torque_off: torque off")
-        elif health == "ok":
-            self.torque_off = False
 
     async def _on_cycle(self, cycle: GaitCycle, t: float, gt: GroundTruth | None) -> None:
         predicted = None

@@ -12,6 +12,7 @@ from control.tactile import TactileController, turn_rate
 from perception.records import PHASES
 from server.robot.interfaces import Backend, Frame, GroundTruth
 from server.runtime.meters import LoopMeter
+from server.runtime.servos import ServoLink
 from server.runtime.snapshot import Snapshot, TrackPoint, VisionView
 
 
@@ -39,7 +40,7 @@ class Published(Protocol):
     quality: float
     steer: tuple[float, float]
     visual: tuple[float, float]
-    present: dict[int, float]
+    servos: ServoLink
     frame: Frame | None
     vision_view: VisionView | None
     meters: dict[str, LoopMeter]
@@ -57,7 +58,7 @@ def snapshot_of(rt: Published, t: float, gt: GroundTruth | None = None) -> Snaps
     """The runtime's state at robot time ``t`` as a frozen Snapshot (measured joint angles where
     read, the goals elsewhere)."""
     ticks = rt.gait.goals.copy()
-    for j, v in rt.present.items():
+    for j, v in rt.servos.present.items():
         ticks[j] = v
     phase = rt.gait.phase
     session = rt.wizard.session
