@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.records import LEGS
-from server.robot.ax12.emulator import ServoState
+from server.robot.ax12.backend import ServoState
 from server.robot.interfaces import ServoBus, ServoReading
 from server.robot.servo_map import SERVO_IDS
 from server.robot.sim.bus import SimServoBus
@@ -226,7 +226,7 @@ class LockedSimBus(ServoBus):
 
 
 class SimServoBackend:
-    """The bus emulator's physics (``bus_emulator.ServoBackend``) from the simulated robot.
+    """The bus emulator's physics (``server.robot.ax12.backend.ServoBackend``) from the simulated robot.
 
     Keys are servo IDs as in ``servo_ids`` (default ``SERVO_IDS``, the standard PhantomX numbering),
     each mapped to its joint index; every call holds the RealtimeSim's lock. ``now`` is ignored: the

@@ -11,8 +11,9 @@ from server.cli import servo as servo_cmd
 from server.cli.main import main
 from server.config.settings import BusSettings, Settings
 from server.robot.ax12 import protocol as ax
+from server.robot.ax12.backend import FirstOrderBackend
 from server.robot.ax12.bus import AX12Port
-from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend
+from server.robot.ax12.emulator import BusEmulator
 
 
 @pytest.fixture

@@ -7,8 +7,10 @@ import dynamixel_sdk as dxl
 import pytest
 
 from server.robot.ax12 import protocol as ax
+from server.robot.ax12.backend import FirstOrderBackend, ServoBackend
 from server.robot.ax12.bus import AX12Port
-from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend, ServoBackend, default_control_table
+from server.robot.ax12.emulated_servo import default_control_table
+from server.robot.ax12.emulator import BusEmulator
 
 
 @pytest.fixture

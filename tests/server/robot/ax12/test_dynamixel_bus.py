@@ -7,8 +7,9 @@ import pytest
 
 from server.config.settings import BusSettings
 from server.robot.ax12 import protocol as ax
+from server.robot.ax12.backend import FirstOrderBackend
 from server.robot.ax12.bus import AX12Bus, AX12Port, BadPacket, BusHealth, NoAnswer, check_latency_timer
-from server.robot.ax12.emulator import BusEmulator, FirstOrderBackend
+from server.robot.ax12.emulator import BusEmulator
 from server.robot.interfaces import ServoBusError
 
 FRONT = [1, 3, 5, 2, 4, 6]
