@@ -15,7 +15,9 @@ import numpy as np
 from fake_runtime import FakeRuntime
 
 from server.runtime.snapshot import TrackPoint
-from web.dashboard import TERRAIN_COLOURS, Dashboard, draw_camera, srgb_to_linear, terrain_map, track_segments
+from web.camera_view import draw_camera
+from web.dashboard import Dashboard
+from web.scene import TERRAIN_COLOURS, srgb_to_linear, terrain_map, track_segments
 from web.telemetry import Telemetry
 
 
@@ -158,7 +160,7 @@ def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
     from control.learning import plan_from
     from server.learning.session import LearningSession
     from server.robot.sim.world import load_world
-    from web.dashboard import default_terrains, learning_markdown
+    from web.learning_panel import default_terrains, learning_markdown
 
     assert default_terrains(load_world("park-straight")) == [
         "asphalt",
