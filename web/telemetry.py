@@ -10,15 +10,16 @@ Serving: the recording goes to an in-process gRPC server (``GrpcServerSink``) bo
 service's host, buffering at most ``service.rerun_memory_limit`` for late viewers (oldest dropped
 first). The browser viewer's HTML/Wasm is served by the bundled ``rerun`` CLI as a child process
 bound to the same host (``rerun --serve-web --bind HOST``), because the SDK's
-``serve_web_viewer`` always listens on 0.0.0.0. ``record`` also writes an ``.rrd`` file (with its
-footer, so ``rerun rrd verify`` accepts it once the service has exited).
+``serve_web_viewer`` always listens on 0.0.0.0; it dies with the service (server.service.children).
+``record`` also writes an ``.rrd`` file (with its footer, so ``rerun rrd verify`` accepts it once the
+service has exited).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -33,6 +34,7 @@ import numpy as np
 from control.fusion import ActiveController
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
+from server.service import children
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +65,13 @@ def blueprint() -> Any:
 
 
 def _rerun_cli() -> str | None:
+    """The bundled rerun binary itself: the venv's ``rerun`` is a Python script that runs it as a
+    child of its own, which a signal to the script would leave running."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = Path(spec.origin).parent / "rerun"
+        if exe.exists():
+            return str(exe)
     here = Path(sys.executable).parent / "rerun"
     return str(here) if here.exists() else shutil.which("rerun")
 
@@ -137,21 +146,16 @@ class Telemetry:
             return
         assert self.grpc_uri is not None  # start() calls this only with a gRPC server
         cmd = [cli, "--serve-web", "--bind", self.host, "--web-viewer-port", str(self.web_port), self.grpc_uri]
-        env = dict(os.environ)
-        self._viewer = subprocess.Popen(
-            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env
-        )
+        quiet = subprocess.DEVNULL
+        self._viewer = children.spawn(cmd, stdin=quiet, stdout=quiet, stderr=quiet)
 
     def close(self) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=3.0)
         if self._viewer is not None:
-            self._viewer.terminate()
-            try:
-                self._viewer.wait(timeout=3.0)
-            except subprocess.TimeoutExpired:
-                self._viewer.kill()
+            children.stop(self._viewer, timeout=3.0)
+            self._viewer = None
         if self.rec is not None:
             try:
                 self.rec.flush(timeout_sec=5.0)

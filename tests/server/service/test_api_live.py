@@ -1,19 +1,25 @@
 """`hexroad serve` on the real runtime (simulated robot), from another process: start, status
 changing over time, stop halting the gait, bad input refused while the service keeps running, and
-SIGTERM exiting cleanly with a recording that `rerun rrd verify` accepts."""
+SIGTERM exiting cleanly with a recording that `rerun rrd verify` accepts; no child process (the rerun
+web viewer) outliving the service, on SIGTERM or kill -9."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
 import urllib.error
 import urllib.request
 from pathlib import Path
+
+import psutil
+import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -107,3 +113,87 @@ def test_serve_start_status_stop_bad_input_sigterm(tmp_path):
         timeout=60,
     )
     assert r.returncode == 0, r.stderr
+
+
+def _free_port_pair() -> int:
+    """A port p with p and p + 1 free (rerun's gRPC port and its web viewer's)."""
+    for _ in range(50):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            p = int(s.getsockname()[1])
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", p + 1))
+            except OSError:
+                continue
+        return p
+    raise AssertionError("no free port pair")
+
+
+def _viewer_up(port: int) -> bool:
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+            return r.status == 200
+    except OSError:
+        return False
+
+
+def _start_serve(rest_port: int, rerun_port: int) -> subprocess.Popen:
+    """`hexroad serve` with the rerun viewer on fixed ports (the small lab world: quick to build),
+    returned once the web viewer answers."""
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--world", "lab", "--no-dashboard"]
+    cmd += ["--port", str(rest_port), "--rerun-port", str(rerun_port)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None
+    lines: list[str] = []
+    end = time.monotonic() + 40
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if line.lstrip().startswith("rerun "):
+            _wait(lambda: _viewer_up(rerun_port + 1), 15, "the rerun web viewer")
+            return proc
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    proc.communicate()
+    raise AssertionError("hexroad serve did not start:\n" + "".join(lines))
+
+
+def _reap(procs: list[psutil.Process]) -> list[psutil.Process]:
+    """The processes of ``procs`` still alive after a short grace; those are killed (no leak)."""
+    _, alive = psutil.wait_procs(procs, timeout=3.0)
+    for p in alive:
+        with contextlib.suppress(psutil.Error):
+            p.kill()
+    return alive
+
+
+@pytest.mark.timeout(150)
+def test_sigterm_leaves_no_child_and_the_next_start_gets_the_ports():
+    """The issue: start, SIGTERM, start again, three times: no process left, second start works."""
+    rest_port, rerun_port = _free_port_pair(), _free_port_pair()
+    for _ in range(3):
+        proc = _start_serve(rest_port, rerun_port)
+        tree = psutil.Process(proc.pid).children(recursive=True)
+        assert tree, "the rerun web viewer runs as a child"
+        proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        left = _reap(tree)
+        assert proc.returncode == 0, out[-2000:]
+        assert not left, f"left running: {[p.pid for p in left]}"
+
+
+@pytest.mark.timeout(90)
+def test_kill_9_takes_the_children_along():
+    proc = _start_serve(_free_port_pair(), _free_port_pair())
+    tree = psutil.Process(proc.pid).children(recursive=True)
+    assert tree
+    proc.kill()
+    proc.communicate()
+    assert not _reap(tree)
