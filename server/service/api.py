@@ -1,4 +1,4 @@
-"""REST API of the running service (FastAPI; OpenAPI and a try-it page at ``/docs``).
+"""REST API of the running service (FastAPI; OpenAPI and a try-it page at ``/docs``, which works offline).
 
 Every handler reads the runtime's latest immutable snapshot or hands a command to the runtime; the
 runtime's commands are thread-safe and non-blocking and take effect at the next gait tick, so no
@@ -41,6 +41,8 @@ def create_app(
         summary="Road-following supervisor for a PhantomX hexapod: REST API",
         description=__doc__,
         version="0.1.0",
+        docs_url=None,  # pages.docs_router: Swagger UI from the service's own files, not a CDN
+        redoc_url=None,  # ReDoc would load from a CDN: one offline docs page is enough
     )
     app.state.runtime = runtime
     app.state.links = links if links is not None else {}
@@ -59,6 +61,8 @@ def create_app(
     app.include_router(pages.router(app.state.links, static_dir))
     if static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=static_dir), name="static")
+    app.include_router(pages.docs_router(app.openapi_url or "/openapi.json", app.title))
+    app.mount(pages.SWAGGER_URL, StaticFiles(directory=pages.SWAGGER_DIR), name="swagger-ui")
     app.include_router(state.router(runtime, app.state.links))
     app.include_router(commands.router(runtime))
     app.include_router(learning.router(runtime))

@@ -4,6 +4,7 @@ changes state, bad input is a 4xx naming the field and changes nothing."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from fake_runtime import FakeRuntime
@@ -217,6 +218,20 @@ def test_info_and_pages(client, rt):
     assert client.get("/static/teleop.js").status_code == 200
     assert client.get("/docs").status_code == 200
     assert "/api/teleop" in client.get("/openapi.json").json()["paths"]
+
+
+def test_docs_work_offline(client):
+    """/docs (Swagger UI) loads its JS and CSS from the service, not from a CDN: a robot's computer
+    is often offline."""
+    html = client.get("/docs").text
+    urls = re.findall(r"https?://[^\s\"'<>)]+", html)
+    assert [u for u in urls if not u.startswith(str(client.base_url))] == []
+    assets = [u for u in re.findall(r"(?:src|href)=[\"']([^\"']+)", html) if u.endswith((".js", ".css"))]
+    assert {a.rsplit(".", 1)[1] for a in assets} == {"js", "css"}
+    for a in assets:
+        r = client.get(a)
+        assert r.status_code == 200 and len(r.content) > 10_000, a
+    assert "SwaggerUIBundle" in client.get(next(a for a in assets if a.endswith(".js"))).text
 
 
 def test_camera_jpeg(client, rt):
