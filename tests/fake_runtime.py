@@ -66,6 +66,8 @@ class FakeRuntime:
     def start(self) -> None:
         with self._lock:
             self.calls.append(("start",))
+            if self.mode in (Mode.IDLE, Mode.TELEOP):
+                self.mode = Mode.AUTONOMOUS
             self.running = True
 
     def stop(self) -> None:

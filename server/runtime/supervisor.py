@@ -105,10 +105,10 @@ class Runtime(Loops):
 
     # -- commands (any thread) ---------------------------------------------------------------------
     def start(self) -> None:
-        """Walk (in the current mode); from idle, autonomous mode is taken."""
+        """Follow the road: from idle or teleop autonomous mode is taken; learning keeps learning."""
 
         def apply() -> None:
-            if self.mode == Mode.IDLE:
+            if self.mode in (Mode.IDLE, Mode.TELEOP):
                 self.mode = Mode.AUTONOMOUS
             self.gait.resume()
             self.log(f"start ({self.mode}, {self.controller})")

@@ -37,8 +37,8 @@ async function takeControl() {
   if (status && status.mode === "teleop" && status.running) return;
   if (!taking) {
     taking = (async () => {
-      if (!status || status.mode !== "teleop") await api("PUT", "/api/mode", { mode: "teleop" });
-      if (!status || !status.running) await api("POST", "/api/start");
+      // Mode teleop walks; POST /api/start would take autonomous mode.
+      await api("PUT", "/api/mode", { mode: "teleop" });
     })().catch((e) => msg(e.message)).finally(() => { setTimeout(() => { taking = null; }, 500); });
   }
   return taking;
@@ -137,7 +137,7 @@ document.querySelectorAll("#keys .key").forEach((b) => {
   b.addEventListener("pointerup", up); b.addEventListener("pointerleave", up); b.addEventListener("pointercancel", up);
 });
 $("start").addEventListener("click", async () => {
-  try { if (!status || status.mode !== "teleop") await api("PUT", "/api/mode", { mode: "teleop" }); await api("POST", "/api/start"); msg(""); }
+  try { await api("PUT", "/api/mode", { mode: "teleop" }); msg(""); }
   catch (e) { msg(e.message); }
 });
 $("stop").addEventListener("click", () => stopAll("STOP button"));

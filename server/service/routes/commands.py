@@ -30,7 +30,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
 
     @router.post("/api/start", tags=["commands"])
     async def start() -> dict:
-        """Start walking in the current mode."""
+        """Follow the road: from idle or teleop autonomous mode is taken; learning keeps learning."""
         runtime.start()
         return ok("start")
 

@@ -74,6 +74,17 @@ def test_teleop_moves_the_robot_and_the_deadman_stops_it(rt):
     assert simulated(rt.backend).pose()[0] - x0 > 0.1
 
 
+def test_start_after_teleop_takes_autonomous_mode(rt):
+    rt.teleop(0.03, 0.0)
+    run(rt, 0.1)
+    assert rt.snapshot().mode == "teleop"
+    rt.start()
+    run(rt, 0.02)  # one gait tick applies it
+    assert rt.snapshot().mode == "autonomous"
+    run(rt, 3.0)
+    assert rt.snapshot().mode == "autonomous" and rt.snapshot().running
+
+
 def test_lockstep_runs_are_deterministic_by_seed():
     a, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)
     b, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)

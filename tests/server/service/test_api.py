@@ -69,6 +69,12 @@ def test_start_stop_mode_controller(client, rt):
     assert not rt.running
 
 
+def test_start_from_teleop_takes_autonomous_mode(client, rt):
+    assert client.put("/api/mode", json={"mode": "teleop"}).status_code == 200
+    assert client.post("/api/start").status_code == 200
+    assert rt.mode == "autonomous" and rt.running
+
+
 def test_stop_needs_no_body_and_ignores_garbage(client, rt):
     rt.running = True
     r = client.post("/api/stop", content=b"\x00garbage", headers={"Content-Type": "application/json"})
