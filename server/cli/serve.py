@@ -92,7 +92,19 @@ def _print_ready(links: dict[str, str]) -> None:
     print("\n".join(lines), flush=True)
 
 
+def _check_ports(args: argparse.Namespace) -> None:
+    """Every port option in range, before anything starts (ValueError naming the option)."""
+    for option, value, top in (
+        ("--port", args.port, 65535),
+        ("--dashboard-port", args.dashboard_port, 65535),
+        ("--rerun-port", args.rerun_port, 65534),  # the web viewer takes the next port
+    ):
+        if value is not None and not 0 <= value <= top:
+            raise ValueError(f"{option}: must be a port in 0..{top}, got {value}")
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_ports(args)
     settings, rt = settings_and_runtime(args)
     s = settings.service
     host = args.host or s.host

@@ -39,6 +39,15 @@ def _port_free(host: str, port: int) -> bool:
     return True
 
 
+def _listen(host: str, port: int) -> socket.socket:
+    """The REST socket, bound here: a bad port or address is one OSError naming it (uvicorn would log and exit)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        return socket.create_server((host, port), family=family)
+    except (OSError, OverflowError) as e:
+        raise OSError(f"REST: cannot listen on {host}:{port}: {e}") from None
+
+
 class _Server:
     """uvicorn.Server without its own signal handling (the service installs one for everything)."""
 
@@ -82,11 +91,12 @@ async def serve(
     links: dict[str, str] = {}
     app = create_app(runtime, links=links)
     config = uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on", ws="websockets-sansio")
+    sock = _listen(host, port)
     server = _Server(config)
     # The runtime's loops get an event loop (and a thread) of their own: a REST request, a status
     # stream or a dashboard callback on this loop never delays a gait tick.
     rt_task = asyncio.create_task(asyncio.to_thread(_run_runtime, runtime), name="runtime")
-    srv_task = asyncio.create_task(server.serve(), name="rest")
+    srv_task = asyncio.create_task(server.serve(sockets=[sock]), name="rest")
     dash = tele = None
     info: dict[str, Any] = {}
     try:
@@ -115,6 +125,8 @@ async def serve(
             if rerun_port is not None:
                 grpc_port = rerun_port or free_port(host)
                 web_port = grpc_port + 1 if rerun_port else free_port(host)
+                if web_port > 65535:
+                    raise OSError(f"rerun web viewer: port {web_port} is beyond 65535 (choose a lower --rerun-port)")
                 for what, pt in (("rerun gRPC", grpc_port), ("rerun web viewer", web_port)):
                     if not _port_free(host, pt):
                         raise OSError(f"{what}: port {pt} on {host} is in use (choose --rerun-port)")
