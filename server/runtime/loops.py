@@ -5,7 +5,8 @@
   (features of §2.2.3, the SVM over the last 3 cycles), the tactile controller is stepped
   (Eq. 4.3-4.8), the fusion switch decides who steers (§4.4), and the next cycle's command is set.
 - vision, at ``camera.fps``: the newest frame → road mask → path → (ω, v) and image quality q
-  (§4.3, §4.4.1); q and the terrain indicators update the fusion switch.
+  (§4.3, §4.4.1); q and the terrain indicators update the fusion switch. Nothing is judged before
+  the camera's first frame; a camera that then stops delivering for ``camera.timeout_s`` gives q = 0.
 - scenario (sim experiments only): timed faults and pushes.
 
 Blocking work (rendering, OpenCV, the serial bus, the SVM) runs in threads in live mode; in
@@ -81,6 +82,7 @@ class Loops:
         self.quality = 0.0
         self.vision_view: VisionView | None = None
         self.frame: Frame | None = None
+        self.delivered: tuple[int, float] | None = None  # the newest frame's index, robot time it came
         self.steer = (0.0, 0.0)
         self.classify_next = True
         self.servos = ServoLink(backend, self.gait, self.log, self.call)
@@ -240,6 +242,8 @@ class Loops:
             hook(CycleEvent(cycle, row, tuple(ticks), self.classify_next and not first))
 
     def _update_switch(self) -> None:
+        if self.has_camera and self.delivered is None:
+            return  # no frame yet is no bad image: q judges a camera that has delivered (§4.4.1)
         decision = self.switch.update(self.quality, self.tactile)
         if decision.switched and self.controller == Controller.FUSED:
             self.switches += 1
@@ -292,7 +296,11 @@ class Loops:
 
     async def _vision_tick(self, t: float) -> None:
         frame = await self.call(self.backend.grab_frame, t)
-        if frame is None or (t - frame.t) > self.settings.camera.timeout_s:
+        if frame is not None and (self.delivered is None or frame.index != self.delivered[0]):
+            self.delivered = (frame.index, t)  # on the runtime's clock: the sim's restarts on place/push
+        if self.delivered is None:
+            return
+        if frame is None or t - self.delivered[1] > self.settings.camera.timeout_s:  # stopped delivering
             self.quality = 0.0
             self.visual = (0.0, 0.0)
             self.visual_omegas.append(0.0)

@@ -92,3 +92,37 @@ def test_lockstep_runs_are_deterministic_by_seed():
     strip = lambda r: {k: v for k, v in r.items() if k != "real_time_factor"}  # noqa: E731
     assert strip(a) == strip(b)
     assert strip(a)["cycles"] != strip(c)["cycles"]
+
+
+@pytest.fixture
+def rt_camera():
+    r = Runtime.for_sim("park-curved", Settings(), lockstep=True, seed=0)
+    yield r
+    r.backend.close()
+
+
+def _quality_switches(rt):
+    return [e for e in rt.events if "switch to tactile: image quality 0.00" in e]
+
+
+def test_no_frame_yet_is_no_bad_image_but_a_camera_that_stops_is(rt_camera):
+    rt = rt_camera
+    grab = rt.backend.grab_frame
+    rt.backend.grab_frame = lambda t: None if t < 1.0 else grab(t)  # a camera still warming up
+    rt.start()
+    run(rt, 3.0)
+    assert rt.quality > 0.5 and not _quality_switches(rt), list(rt.events)
+    rt.inject_fault("no_frames")
+    run(rt, 0.5)
+    assert _quality_switches(rt), list(rt.events)
+
+
+def test_place_and_push_are_no_bad_image(rt_camera):
+    rt = rt_camera
+    rt.start()
+    run(rt, 2.0)
+    rt.place(0.5, 0.0, 0.0)  # the simulator's clock restarts: its frames' times fall behind
+    run(rt, 1.0)
+    rt.push(20.0)
+    run(rt, 1.0)
+    assert not _quality_switches(rt), list(rt.events)
