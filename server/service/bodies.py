@@ -93,26 +93,15 @@ def teleop_limits(settings: Settings) -> dict[str, float]:
     return {"speed": speed, "turn_rate": turn_rate}
 
 
-def _field_errors(errors: list[dict], request_locs: bool = True) -> tuple[str, list[dict]]:
-    """``field: message`` of the first error, and all of them; ``request_locs``: drop the leading
-    "body"/"query"/"path" of FastAPI's request validation."""
-    out = []
-    for e in errors:
-        loc = [str(p) for p in e.get("loc", ())]
-        if request_locs and loc and loc[0] in ("body", "query", "path", "header"):
-            loc = loc[1:]
-        field = ".".join(loc) or "body"
-        msg = str(e.get("msg", "invalid")).removeprefix("Value error, ")
-        out.append({"field": field, "message": msg})
-    first = out[0] if out else {"field": "body", "message": "invalid"}
-    return f"{first['field']}: {first['message']}", out
-
-
 def field_errors(errors: list[Any], request_locs: bool = True) -> tuple[str, list[dict[str, str]]]:
     """``field: message`` of the first error, and all of them; ``request_locs``: drop the leading
     "body"/"query"/"path" of FastAPI's request validation."""
     out = []
     for e in errors:
+        if e.get("type") == "json_invalid":  # its loc is ("body", character position), not a field
+            why = e.get("ctx", {}).get("error", e.get("msg"))
+            out.append({"field": "body", "message": f"invalid JSON at character {e['loc'][-1]}: {why}"})
+            continue
         loc = [str(p) for p in e.get("loc", ())]
         if request_locs and loc and loc[0] in ("body", "query", "path", "header"):
             loc = loc[1:]

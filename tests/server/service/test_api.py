@@ -75,6 +75,14 @@ def test_start_from_teleop_takes_autonomous_mode(client, rt):
     assert rt.mode == "autonomous" and rt.running
 
 
+def test_malformed_json_names_the_body_and_the_character(client, rt):
+    before = _state(rt)
+    r = client.put("/api/mode", content=b'{"mode": teleop}', headers={"Content-Type": "application/json"})
+    assert r.status_code == 422
+    assert r.json()["detail"] == "body: invalid JSON at character 9: Expecting value", r.json()
+    assert _state(rt) == before
+
+
 def test_stop_needs_no_body_and_ignores_garbage(client, rt):
     rt.running = True
     r = client.post("/api/stop", content=b"\x00garbage", headers={"Content-Type": "application/json"})
