@@ -40,15 +40,17 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         runtime.stop()
         return ok("stop")
 
-    @router.api_route("/api/mode", methods=["PUT", "POST"], tags=["commands"])
     async def set_mode(body: ModeBody) -> dict:
         runtime.set_mode(body.mode)
         return ok("mode", mode=body.mode)
 
-    @router.api_route("/api/controller", methods=["PUT", "POST"], tags=["commands"])
     async def set_controller(body: ControllerBody) -> dict:
         runtime.set_controller(body.controller)
         return ok("controller", controller=body.controller)
+
+    for method in ("PUT", "POST"):  # a route per method: one route for both gives both one operationId
+        router.add_api_route("/api/mode", set_mode, methods=[method], tags=["commands"])
+        router.add_api_route("/api/controller", set_controller, methods=[method], tags=["commands"])
 
     @router.post("/api/teleop", tags=["commands"])
     async def teleop(body: TeleopBody) -> dict:

@@ -4,6 +4,7 @@ changes state, bad input is a 4xx naming the field and changes nothing."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import pytest
 from fake_runtime import FakeRuntime
@@ -81,6 +82,16 @@ def test_malformed_json_names_the_body_and_the_character(client, rt):
     assert r.status_code == 422
     assert r.json()["detail"] == "body: invalid JSON at character 9: Expecting value", r.json()
     assert _state(rt) == before
+
+
+def test_every_operation_has_its_own_id(rt):
+    app = create_app(rt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # FastAPI warns "Duplicate Operation ID"
+        paths = app.openapi()["paths"]
+    ids = [op["operationId"] for ops in paths.values() for op in ops.values()]
+    assert len(ids) == len(set(ids)), sorted(ids)
+    assert {"put", "post"} <= set(paths["/api/mode"]) and {"put", "post"} <= set(paths["/api/controller"])
 
 
 def test_stop_needs_no_body_and_ignores_garbage(client, rt):
