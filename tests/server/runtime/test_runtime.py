@@ -74,6 +74,17 @@ def test_teleop_moves_the_robot_and_the_deadman_stops_it(rt):
     assert simulated(rt.backend).pose()[0] - x0 > 0.1
 
 
+def test_start_after_teleop_takes_autonomous_mode(rt):
+    rt.teleop(0.03, 0.0)
+    run(rt, 0.1)
+    assert rt.snapshot().mode == "teleop"
+    rt.start()
+    run(rt, 0.02)  # one gait tick applies it
+    assert rt.snapshot().mode == "autonomous"
+    run(rt, 3.0)
+    assert rt.snapshot().mode == "autonomous" and rt.snapshot().running
+
+
 def test_lockstep_runs_are_deterministic_by_seed():
     a, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)
     b, _ = follow("tactile", world="park-straight", seconds=15, start=(0.0, 0.3, 15.0), seed=3)
@@ -81,3 +92,37 @@ def test_lockstep_runs_are_deterministic_by_seed():
     strip = lambda r: {k: v for k, v in r.items() if k != "real_time_factor"}  # noqa: E731
     assert strip(a) == strip(b)
     assert strip(a)["cycles"] != strip(c)["cycles"]
+
+
+@pytest.fixture
+def rt_camera():
+    r = Runtime.for_sim("park-curved", Settings(), lockstep=True, seed=0)
+    yield r
+    r.backend.close()
+
+
+def _quality_switches(rt):
+    return [e for e in rt.events if "switch to tactile: image quality 0.00" in e]
+
+
+def test_no_frame_yet_is_no_bad_image_but_a_camera_that_stops_is(rt_camera):
+    rt = rt_camera
+    grab = rt.backend.grab_frame
+    rt.backend.grab_frame = lambda t: None if t < 1.0 else grab(t)  # a camera still warming up
+    rt.start()
+    run(rt, 3.0)
+    assert rt.quality > 0.5 and not _quality_switches(rt), list(rt.events)
+    rt.inject_fault("no_frames")
+    run(rt, 0.5)
+    assert _quality_switches(rt), list(rt.events)
+
+
+def test_place_and_push_are_no_bad_image(rt_camera):
+    rt = rt_camera
+    rt.start()
+    run(rt, 2.0)
+    rt.place(0.5, 0.0, 0.0)  # the simulator's clock restarts: its frames' times fall behind
+    run(rt, 1.0)
+    rt.push(20.0)
+    run(rt, 1.0)
+    assert not _quality_switches(rt), list(rt.events)

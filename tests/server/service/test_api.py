@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 
 import pytest
 from fake_runtime import FakeRuntime
@@ -68,6 +69,30 @@ def test_start_stop_mode_controller(client, rt):
     assert rt.controller == "tactile"
     assert client.post("/api/stop").status_code == 200
     assert not rt.running
+
+
+def test_start_from_teleop_takes_autonomous_mode(client, rt):
+    assert client.put("/api/mode", json={"mode": "teleop"}).status_code == 200
+    assert client.post("/api/start").status_code == 200
+    assert rt.mode == "autonomous" and rt.running
+
+
+def test_malformed_json_names_the_body_and_the_character(client, rt):
+    before = _state(rt)
+    r = client.put("/api/mode", content=b'{"mode": teleop}', headers={"Content-Type": "application/json"})
+    assert r.status_code == 422
+    assert r.json()["detail"] == "body: invalid JSON at character 9: Expecting value", r.json()
+    assert _state(rt) == before
+
+
+def test_every_operation_has_its_own_id(rt):
+    app = create_app(rt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # FastAPI warns "Duplicate Operation ID"
+        paths = app.openapi()["paths"]
+    ids = [op["operationId"] for ops in paths.values() for op in ops.values()]
+    assert len(ids) == len(set(ids)), sorted(ids)
+    assert {"put", "post"} <= set(paths["/api/mode"]) and {"put", "post"} <= set(paths["/api/controller"])
 
 
 def test_stop_needs_no_body_and_ignores_garbage(client, rt):
