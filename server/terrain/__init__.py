@@ -1,1 +1,1 @@
-"""server/terrain."""
+"""Terrain datasets on disk, the training recipe, and collection in the simulator (§5.2)."""
