@@ -142,9 +142,9 @@ def test_dashboard_camera_updates_and_start_starts(service, browser):
         # the track, coloured by the predicted terrain (On: blue), as a person sees it in the 3D view
         c0 = st["gait_cycle"]
         _wait(lambda: _get(f"{rest}/api/status")["gait_cycle"] >= c0 + 6, 120, "six gait cycles of track")
-        time.sleep(3.0)
-        png = page.screenshot()
-        assert _blue_track_pixels(png) >= 40, "no On-blue track in the 3D view"
+        # The browser draws what viser sent when it gets to it: on a loaded machine (the suite runs on
+        # both cores) that is seconds later, so look again until it shows, within a bound.
+        _wait(lambda: _blue_track_pixels(page.screenshot()) >= 40, 45, "the On-blue track in the 3D view")
     finally:
         page.close()
         _post(f"{rest}/api/stop")

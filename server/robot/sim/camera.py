@@ -125,8 +125,11 @@ class SimCamera(Camera):
                     if fut:
                         fut.set_result(None)
                     continue
-                renderer.update_scene(data, camera=self.camera)
-                rgb = apply_fault(renderer.render(), self.fault, self._rng)
+                if self.fault == CameraFault.LENS_COVERED:  # the lid hides the scene: nothing to render
+                    rgb = apply_fault(np.zeros((self.height, self.width, 3), np.uint8), self.fault, self._rng)
+                else:
+                    renderer.update_scene(data, camera=self.camera)
+                    rgb = apply_fault(renderer.render(), self.fault, self._rng)
                 self._index += 1
                 frame = Frame(rgb=rgb.copy(), t=t, index=self._index)
                 with self._lock:
