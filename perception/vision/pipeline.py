@@ -87,11 +87,15 @@ class IntrinsicDetector:
         return equalise(self.invariant(rgb))
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        return self.mask_of(self.invariant(rgb))
+
+    def mask_of(self, inv: np.ndarray) -> np.ndarray:
+        """Steps 3-8 on an invariant from ``invariant``: threshold, opening, contours (Alg. 4.3)."""
         p = self.params
         if p.threshold == "fixed":
-            binary = threshold_fixed(self.equalised(rgb), p.tau, p.invert)
+            binary = threshold_fixed(equalise(inv), p.tau, p.invert)
         elif p.threshold == "roi":
-            binary = threshold_roi(self.invariant(rgb), p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
+            binary = threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
         else:
             raise ValueError(f"threshold must be 'roi' or 'fixed', got {p.threshold!r}")
         roi = bottom_centre(binary.shape, p.roi_width, p.roi_height, p.roi_centre) if p.connected_to_roi else None

@@ -372,7 +372,7 @@ class ServiceSettings(_Section):
     host: str = Field("127.0.0.1", description="Address every server binds to")
     port: int = Field(8000, ge=0, le=65535, description="REST port")
     dashboard_port: int = Field(8080, ge=0, le=65535, description="viser dashboard port")
-    rerun_port: int = Field(9876, ge=0, le=65535, description="rerun gRPC port (web viewer on rerun_port + 1)")
+    rerun_port: int = Field(9876, ge=0, le=65534, description="rerun gRPC port (web viewer on rerun_port + 1)")
     world: str = Field("park-curved", description="World the simulated robot starts in")
     deadman_s: float = Field(
         0.5, gt=0, description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]"

@@ -32,11 +32,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from server.resources import SCENARIOS_DIR as _SCENARIOS_DIR
+from server.resources import SCENARIOS_DIR
 from server.robot.interfaces import CameraFault
 from server.robot.sim.world import World, WorldError, load_world, read_toml, world_from_dict
-
-SCENARIOS_DIR = _SCENARIOS_DIR  # re-exported: tests and the CLI list it
 
 
 class ScenarioError(ValueError):

@@ -109,7 +109,6 @@ class HardwareBackend:
     """The runtime's backend for the real robot (``kind == "serial"``)."""
 
     kind = "serial"
-    sim = None
     sim_controls = None
     steps_physics = False  # the real robot's physics runs by itself
 

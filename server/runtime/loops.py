@@ -314,10 +314,7 @@ class Loops:
             self.quality = res.quality
             self.visual = (res.v, res.omega)
             self.visual_omegas.append(res.omega)
-            invariant = None
-            if res.method == "intrinsic" and self.vision.theta_deg is not None:
-                invariant = await self.call(self.vision.detector().equalised, frame.rgb)
-            self.vision_view = VisionView.of(frame, res, invariant)
+            self.vision_view = VisionView.of(frame, res)
         self._update_switch()
 
     # -- the scenario loop ---------------------------------------------------------------------------

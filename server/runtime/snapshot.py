@@ -68,13 +68,13 @@ class VisionView:
     method: str
 
     @classmethod
-    def of(cls, frame: Frame, res: Any, invariant: np.ndarray | None) -> VisionView:
+    def of(cls, frame: Frame, res: Any) -> VisionView:
         """The view of a frame's vision result (server.vision.facade.VisionResult)."""
         return cls(
             frame_index=frame.index,
             t=frame.t,
             mask=res.mask,
-            invariant=invariant,
+            invariant=res.invariant,
             path_rows=res.path.rows,
             path_centers=res.path.centers,
             omega=res.omega,

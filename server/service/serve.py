@@ -125,8 +125,6 @@ async def serve(
             if rerun_port is not None:
                 grpc_port = rerun_port or free_port(host)
                 web_port = grpc_port + 1 if rerun_port else free_port(host)
-                if web_port > 65535:
-                    raise OSError(f"rerun web viewer: port {web_port} is beyond 65535 (choose a lower --rerun-port)")
                 for what, pt in (("rerun gRPC", grpc_port), ("rerun web viewer", web_port)):
                     if not _port_free(host, pt):
                         raise OSError(f"{what}: port {pt} on {host} is in use (choose --rerun-port)")

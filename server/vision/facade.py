@@ -21,7 +21,7 @@ from perception.vision.image import ImageError, check_rgb
 from perception.vision.intrinsic import calibrate_theta
 from perception.vision.path import Path as RoadPath
 from perception.vision.path import find_path
-from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams
+from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams, equalise
 from perception.vision.quality import QualityModel
 from server.resources import MODELS_DIR
 
@@ -74,6 +74,7 @@ class VisionResult:
     quality: float
     theta_deg: float | None
     method: str
+    invariant: np.ndarray | None = None  # the equalised invariant the intrinsic mask came from, uint8 (display)
 
 
 class Vision:
@@ -169,8 +170,16 @@ class Vision:
         except ImageError:
             empty = np.zeros((2, 2), np.uint8)
             return VisionResult(empty, find_path(empty, 1, 1, 0), 0.0, 0.0, 0.0, self.theta_deg, method)
-        mask = self.mask(img, method)
+        invariant = None
+        if method == "intrinsic":  # the invariant once: for the mask, and equalised for the viewers
+            det = self.detector()
+            inv = det.invariant(img)
+            mask = det.mask_of(inv)
+            invariant = equalise(inv)
+        else:
+            mask = self.mask(img, method)
         path = self.path(mask)
         omega, v = steering(path, self.s.c_omega_rad_s, self.s.c_v_m_s)
         q = self.quality_model.quality_or_zero(img)
-        return VisionResult(mask, path, omega, v, q, self.theta_deg if method == "intrinsic" else None, method)
+        theta = self.theta_deg if method == "intrinsic" else None
+        return VisionResult(mask, path, omega, v, q, theta, method, invariant)

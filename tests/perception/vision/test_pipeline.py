@@ -119,3 +119,16 @@ def test_adaptive_threshold_takes_the_road_from_the_moved_region():
             m[:, road].mean(),
             m[:, other].mean(),
         )
+
+
+@pytest.mark.parametrize("threshold", ["roi", "fixed"])
+def test_one_invariant_gives_the_mask_and_the_viewers_image(scene, threshold):
+    """process computes the invariant once: its mask and equalised image are the detector's own."""
+    s = Settings()
+    s.vision.threshold = threshold
+    vis = Vision(s.vision, s.quality, theta_deg=true_theta_deg())
+    r = vis.process(scene.rgb, "intrinsic")
+    det = vis.detector()
+    assert np.array_equal(r.mask, det(scene.rgb))
+    assert r.invariant is not None and np.array_equal(r.invariant, det.equalised(scene.rgb))
+    assert vis.process(scene.rgb, "colour").invariant is None

@@ -50,7 +50,7 @@ def read_until(backend: HardwareBackend, cond, ids=SERVO_IDS, timeout=5.0):
 
 def test_open_read_health_ok(emu):
     with HardwareBackend.open(settings(), emu.device) as hw:
-        assert hw.kind == "serial" and hw.sim is None and hw.camera is None
+        assert hw.kind == "serial" and hw.sim_controls is None and hw.camera is None
         assert isinstance(hw.bus, ServoBus)
         r = hw.bus.read_present(list(SERVO_IDS))
         assert set(r) == set(SERVO_IDS)
