@@ -54,6 +54,7 @@ def status_markdown(snap: Snapshot) -> str:
     pose = s["pose"]
     loops = " · ".join(
         f"{k} {v['rate_hz']:.1f}/{v['target_hz']:.0f} Hz (late p99 {v['lateness_p99_ms']:.1f} ms)"
+        + (f", world at {v['real_time_factor']:.2f}x real time" if v.get("real_time_factor", 1.0) < 0.95 else "")
         for k, v in s["loops"].items()
     )
     rows = [

@@ -3,6 +3,10 @@
 Every loop is an asyncio task that does its work and then ``await clock.sleep_until(deadline)``.
 
 - ``LiveClock``: robot time is the monotonic wall clock since start; sleeping is asyncio.sleep.
+  *Elastic* (the simulator, live): when the gait loop falls behind, robot time is held back to the
+  tick's deadline (``hold``): the simulated world slows down instead of the gait skipping ticks, so
+  every gait tick still sees the physics one tick later, as in lockstep. The real world cannot wait:
+  on the robot the clock is not elastic and a late loop skips the ticks it missed.
 - ``LockstepClock``: virtual time, a discrete-event scheduler. Time advances only when *every*
   registered loop is asleep; then the earliest deadline wins, the simulator is stepped up to it
   (``advance(t)``), and that loop wakes. Ties wake in registration order. So the loops run as
@@ -22,6 +26,7 @@ from collections.abc import Callable
 
 class Clock(abc.ABC):
     lockstep: bool = False
+    elastic: bool = False  # robot time may be held back (``hold``) when the gait falls behind
 
     @abc.abstractmethod
     def now(self) -> float:
@@ -31,6 +36,10 @@ class Clock(abc.ABC):
     async def sleep_until(self, t: float) -> None:
         """Return once robot time has reached t."""
 
+    def hold(self, t: float) -> float:
+        """Hold robot time back to ``t`` (elastic clocks only); the seconds held."""
+        return 0.0
+
     def register(self) -> None:  # noqa: B027 - a no-op unless the clock waits for its loops
         """A loop joins (lockstep: time waits for it)."""
 
@@ -39,17 +48,34 @@ class Clock(abc.ABC):
 
 
 class LiveClock(Clock):
-    """Real time: robot time = monotonic seconds since the clock was made (plus ``offset``)."""
+    """Real time: robot time = monotonic seconds since the clock was made (plus ``offset``).
 
-    def __init__(self, offset: float = 0.0) -> None:
+    ``elastic=True`` (a simulated robot only): ``hold(t)`` sets robot time back to ``t``."""
+
+    def __init__(self, offset: float = 0.0, *, elastic: bool = False) -> None:
         self._t0 = time.monotonic() - offset
+        self.elastic = elastic
+        self.held_s = 0.0  # robot time given up by hold() since the start
+        self.holds = 0
 
     def now(self) -> float:
         return time.monotonic() - self._t0
 
+    def hold(self, t: float) -> float:
+        """Robot time back to ``t`` if it is past it (elastic clocks only); returns the seconds held."""
+        behind = self.now() - t
+        if not self.elastic or behind <= 0:
+            return 0.0
+        self._t0 += behind
+        self.held_s += behind
+        self.holds += 1
+        return behind
+
     async def sleep_until(self, t: float) -> None:
         delay = t - self.now()
         await asyncio.sleep(delay if delay > 0 else 0)
+        while self.now() < t - 1e-4:  # a hold() meanwhile moved robot time back
+            await asyncio.sleep(t - self.now())
 
 
 class LockstepClock(Clock):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import math
+import time
 
 import numpy as np
 
@@ -20,6 +21,7 @@ class LoopMeter:
     def __init__(self, name: str, target_hz: float) -> None:
         self.name, self.target_hz = name, target_hz
         self.times: collections.deque[float] = collections.deque(maxlen=512)
+        self.walls: collections.deque[float] = collections.deque(maxlen=512)  # monotonic wall time of each tick
         self.late: collections.deque[float] = collections.deque(maxlen=2048)
         self.overruns = 0
         self.ticks = 0
@@ -29,6 +31,7 @@ class LoopMeter:
     def tick(self, t: float, lateness_s: float) -> None:
         self.ticks += 1
         self.times.append(t)
+        self.walls.append(time.monotonic())
         self.late.append(max(0.0, lateness_s) * 1000.0)
         if lateness_s > 1.0 / self.target_hz:
             self.overruns += 1
@@ -44,6 +47,9 @@ class LoopMeter:
         ts = [x for x in self.times if x >= (self.times[-1] - 1.0)] if self.times else []
         rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 2 and ts[-1] > ts[0] else 0.0
         late = np.asarray(self.late) if self.late else np.zeros(1)
+        recent = [i for i, w in enumerate(self.walls) if w >= self.walls[-1] - 1.0] if self.walls else []
+        wall = self.walls[-1] - self.walls[recent[0]] if len(recent) > 2 else 0.0
+        rtf = (self.times[-1] - self.times[recent[0]]) / wall if wall > 0 else 1.0
         return LoopStats(
             self.name,
             self.target_hz,
@@ -52,6 +58,7 @@ class LoopMeter:
             float(late.max()),
             self.overruns,
             self.ticks,
+            float(rtf),
         )
 
 

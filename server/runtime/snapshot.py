@@ -36,6 +36,7 @@ class LoopStats:
     lateness_max_ms: float
     overruns: int  # ticks that started more than one period late
     ticks: int
+    real_time_factor: float = 1.0  # robot s per wall s over the last second (elastic sim: < 1 if overloaded)
 
 
 #: Cycle-end points the runtime keeps in ``Snapshot.track``.

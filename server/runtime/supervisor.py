@@ -60,7 +60,9 @@ class Runtime(Loops):
         settings = sim_settings(settings)
         backend = SimBackend.open(world, settings, seed=seed, start=start, camera=camera)
         clock: Clock = (
-            LockstepClock(backend.advance_to, start=backend.time) if lockstep else LiveClock(offset=backend.time)
+            LockstepClock(backend.advance_to, start=backend.time)
+            if lockstep
+            else LiveClock(offset=backend.time, elastic=True)
         )
         model = load_terrain_model(terrain_model)
         return cls(backend, settings, clock, world=backend.world, terrain_model=model)

@@ -15,6 +15,7 @@ import sys
 import time
 from typing import Any
 
+from server.runtime.rows import CycleRow
 from server.runtime.snapshot import Mode
 from server.service.serve import serve, settings_and_runtime
 
@@ -28,6 +29,17 @@ def _viser_version() -> str:
         return ""
 
 
+def classification_figures(rows: list[CycleRow]) -> dict[str, Any]:
+    """How the live classifier did on the cycles walked on the road: of the classified cycles whose
+    ground truth (Eq. 4.1) is On, the fraction predicted On (lockstep: ~1 on a straight road)."""
+    on = [r for r in rows if r.classified and r.true_class == "On"]
+    return {
+        "cycles": len(rows),
+        "cycles_classified_on_road": len(on),
+        "predicted_on_fraction": round(sum(r.predicted == "On" for r in on) / len(on), 3) if on else None,
+    }
+
+
 def run_bench(args: argparse.Namespace) -> int:
     settings, rt = settings_and_runtime(args)
     host = "127.0.0.1"
@@ -37,11 +49,17 @@ def run_bench(args: argparse.Namespace) -> int:
         ready: asyncio.Future = asyncio.get_running_loop().create_future()
 
         async def drive() -> None:
-            links = await ready
+            try:
+                await measure(await ready)
+            finally:
+                rt.close()  # the service ends when the measurement does, however long the clients took
+
+        async def measure(links: dict[str, str]) -> None:
             rt.set_mode(Mode.AUTONOMOUS)
             rt.start()
             await asyncio.sleep(settings.gait.stand_s + 2.0)  # standing calibration, first cycles
             base = rt.snapshot().loops["gait"]
+            first_row = len(rt.rows)
             proc = await asyncio.create_subprocess_exec(
                 sys.executable,
                 "-m",
@@ -56,10 +74,13 @@ def run_bench(args: argparse.Namespace) -> int:
                 stderr=subprocess.PIPE,
             )
             samples = []
-            t_end = time.monotonic() + args.seconds + 1.0
+            wall0, robot0 = time.monotonic(), rt.snapshot().t
+            t_end = wall0 + args.seconds + 1.0
             while time.monotonic() < t_end:
                 await asyncio.sleep(1.0)
                 samples.append(rt.snapshot().loops["gait"])
+            wall = time.monotonic() - wall0
+            robot = rt.snapshot().t - robot0
             out, err = await proc.communicate()
             client = (
                 json.loads(out.decode().strip().splitlines()[-1])
@@ -76,6 +97,7 @@ def run_bench(args: argparse.Namespace) -> int:
                 p99, p50, worst = (float(np.percentile(late, 99)), float(np.percentile(late, 50)), float(max(late)))
             else:  # the runtime's own rolling-window figures
                 p99, p50, worst = last.lateness_p99_ms, float("nan"), last.lateness_max_ms
+            result.update(classification_figures(rt.rows[first_row:]))
             result.update(
                 {
                     "tick_lateness_p99_ms": round(p99, 3),
@@ -83,6 +105,8 @@ def run_bench(args: argparse.Namespace) -> int:
                     "tick_lateness_max_ms": round(worst, 3),
                     "lateness_ticks_measured": len(late),
                     "gait_rate_hz": round(sorted(s.rate_hz for s in samples)[len(samples) // 2], 2),
+                    "gait_ticks_per_wall_s": round((samples[-1].ticks - base.ticks) / wall, 2),
+                    "real_time_factor": round(robot / wall, 3),
                     "gait_target_hz": last.target_hz,
                     "overruns": last.overruns - base.overruns,
                     "ticks": last.ticks - base.ticks,
@@ -116,7 +140,7 @@ def run_bench(args: argparse.Namespace) -> int:
             port=0,
             dashboard_port=0,
             rerun_port=None if args.no_rerun else 0,
-            seconds=args.seconds + settings.gait.stand_s + 6.0,
+            seconds=None,
             on_ready=lambda links: ready.set_result(links),
         )
         if not d.done():

@@ -1,8 +1,15 @@
-"""LockstepClock: virtual time advances only when every loop sleeps, earliest deadline first."""
+"""LockstepClock: virtual time advances only when every loop sleeps, earliest deadline first.
+LiveClock: real time; elastic for the simulator (its world waits for a late gait)."""
 
 import asyncio
+import time
 
+import numpy as np
+
+from server.config.settings import Settings
+from server.robot.sim.backend import simulated
 from server.runtime.clock import LiveClock, LockstepClock
+from server.runtime.supervisor import Runtime
 
 
 def test_lockstep_interleaves_loops_in_deadline_order_and_steps_the_sim_to_each_deadline():
@@ -70,3 +77,49 @@ def test_live_clock_sleeps_in_real_time():
         return clock.now() - t0
 
     assert asyncio.run(main()) >= 0.05
+
+
+def test_an_elastic_clock_is_held_back_and_a_sleeper_waits_for_the_held_time():
+    clock = LiveClock(elastic=True)
+    time.sleep(0.05)
+    held = clock.hold(0.0)
+    assert held >= 0.05 and clock.now() < 0.01 and clock.holds == 1
+    assert LiveClock().hold(0.0) == 0.0  # the real robot's clock cannot wait
+
+    async def main():
+        await clock.sleep_until(0.03)
+        return clock.now()
+
+    assert asyncio.run(main()) >= 0.03
+
+
+def _live_tick_times(elastic: bool) -> tuple[list[float], float]:
+    """Robot times of the gait ticks of a live sim runtime whose ticks 5-15 take 60 ms (an overloaded machine)."""
+    rt = Runtime.for_sim("park-straight", Settings(), seed=0, camera=False)
+    if not elastic:
+        rt.clock = LiveClock(offset=simulated(rt.backend).time)
+    seen: list[float] = []
+
+    def slow(ev):
+        seen.append(ev.t)
+        if 5 <= len(seen) <= 15:
+            time.sleep(0.06)
+
+    rt.add_tick_hook(slow)
+    try:
+        asyncio.run(rt.run(seconds=1.0))
+    finally:
+        rt.backend.close()
+    return seen, getattr(rt.clock, "held_s", 0.0)
+
+
+def test_live_simulator_ticks_every_gait_tick_when_the_machine_falls_behind():
+    """The simulated world slows down instead of the gait skipping ticks: each tick sees the physics
+    one tick (20 ms) later, as in lockstep, so live classification matches lockstep's."""
+    dt = 1.0 / Settings().gait.tick_hz
+    ticks, held = _live_tick_times(elastic=True)
+    steps = np.diff(ticks)
+    assert np.allclose(steps, dt, atol=1e-9), steps
+    assert held > 0.3  # 11 ticks x 40 ms over their period were given up by the simulated world
+    ticks, _ = _live_tick_times(elastic=False)
+    assert np.diff(ticks).max() > 2 * dt  # the real robot's clock skips the ticks it missed
