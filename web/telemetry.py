@@ -3,8 +3,12 @@ quality, steering, predicted (and true) terrain and active controller — the de
 Fig. 5.12b, live.
 
 A thread of its own reads ``runtime.snapshot()``; scalars go out at ``service.rerun_scalar_hz``,
-images at most at ``service.rerun_image_hz`` (≤ 10 Hz), JPEG-compressed. rerun's SDK batches and
-sends in its own threads, so a slow or absent viewer never reaches the runtime.
+images at most at ``service.rerun_image_hz`` (≤ 10 Hz), JPEG-compressed (OpenCV). rerun's SDK
+batches and sends in its own threads, so a slow or absent viewer never reaches the runtime. The
+image rate adapts to what the machine and the viewer carry: when logging a frame's images takes more
+than a quarter of the image period (a loaded CPU, or the gRPC server blocking on a viewer that cannot
+keep up), the rate halves, down to ``MIN_IMAGE_HZ``; it climbs back while logging is quick. So a slow
+viewer sees fewer frames, not older ones.
 
 Serving: the recording goes to an in-process gRPC server (``GrpcServerSink``) bound to the
 service's host, buffering at most ``service.rerun_memory_limit`` for late viewers (oldest dropped
@@ -41,6 +45,17 @@ log = logging.getLogger(__name__)
 TERRAIN_LEVEL = {"On": 0.0, "Off_left": 1.0, "Off_right": -1.0, "Off": 2.0}
 CONTROLLER_LEVEL: dict[str, float] = {ActiveController.VISUAL: 0.0, ActiveController.TACTILE: 1.0}
 MAX_IMAGE_HZ = 10.0
+MIN_IMAGE_HZ = 0.5
+
+
+def adapt_period(period: float, took_s: float, base: float) -> float:
+    """The next image period: doubled when logging took over a quarter of it (up to 1/MIN_IMAGE_HZ),
+    back towards ``base`` by a tenth when it took under a twentieth."""
+    if took_s > 0.25 * period:
+        return min(period * 2.0, max(base, 1.0 / MIN_IMAGE_HZ))
+    if took_s < 0.05 * period:
+        return max(base, period / 1.1)
+    return period
 
 
 def blueprint() -> Any:
@@ -97,6 +112,7 @@ class Telemetry:
         self.recording_id = recording_id or f"hexroad-{int(time.time())}"
         s = runtime.settings.service
         self._image_period = 1.0 / min(s.rerun_image_hz, MAX_IMAGE_HZ)
+        self.image_period = self._image_period  # the adapted period now (adapt_period)
         self._scalar_period = 1.0 / s.rerun_scalar_hz
         self._jpeg = s.jpeg_quality
         self._memory_limit = s.rerun_memory_limit
@@ -228,7 +244,7 @@ class Telemetry:
         if f is None:
             return
         rec.set_time("robot_time", duration=float(f.t))
-        rec.log("/camera", rr.Image(np.ascontiguousarray(f.rgb)).compress(jpeg_quality=self._jpeg))
+        rec.log("/camera", self._jpeg_image(f.rgb))
         v = snap.vision
         if v is not None and v.mask is not None:
             rec.log("/camera/mask", rr.SegmentationImage(np.ascontiguousarray(v.mask.astype(np.uint8))))
@@ -239,8 +255,19 @@ class Telemetry:
                 rec.log("/camera/path", rr.Clear(recursive=False))
         inv = self._invariant(snap)
         if inv is not None:
-            rec.log("/invariant", rr.Image(np.ascontiguousarray(inv)).compress(jpeg_quality=self._jpeg))
+            rec.log("/invariant", self._jpeg_image(inv))
         self.images_logged += 1
+
+    def _jpeg_image(self, img: np.ndarray) -> Any:
+        """An RGB or grey image as a JPEG for rerun (OpenCV encodes ~2x faster than the SDK's Pillow)."""
+        import cv2
+        import rerun as rr
+
+        bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else np.ascontiguousarray(img)
+        ok, jpg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self._jpeg])
+        if not ok:
+            raise ValueError("telemetry: JPEG encoding failed")
+        return rr.EncodedImage(contents=jpg.tobytes(), media_type="image/jpeg")
 
     def log_scalars(self, snap: Snapshot) -> None:
         import rerun as rr
@@ -274,9 +301,11 @@ class Telemetry:
                 if (
                     snap.frame is not None
                     and snap.frame.index != last_frame
-                    and now - last_image >= self._image_period * 0.999
+                    and now - last_image >= self.image_period * 0.999
                 ):
+                    t0 = time.perf_counter()
                     self.log_images(snap)
+                    self.image_period = adapt_period(self.image_period, time.perf_counter() - t0, self._image_period)
                     last_frame = snap.frame.index
                     last_image = now
             except Exception:  # telemetry must never take the service down

@@ -57,6 +57,16 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     )
     b.add_argument("--walk", action="store_true", default=True, help=argparse.SUPPRESS)
     b.add_argument("--no-rerun", action="store_true", help="without the rerun logger and its gRPC server")
+    b.add_argument(
+        "--browser",
+        action="store_true",
+        help="also open the dashboard twice, the teleop page and the rerun viewer in headless Chromium",
+    )
+    b.add_argument(
+        "--screenshot",
+        default="bench-rerun-viewer.png",
+        help="with --browser: where to save the rerun viewer's screenshot at the end (its latency in the top bar)",
+    )
     b.add_argument("--json", action="store_true", help="print JSON")
     b.set_defaults(func=run_bench)
 

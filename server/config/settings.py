@@ -394,9 +394,10 @@ class ServiceSettings(_Section):
     )
     rerun_scalar_hz: float = Field(10.0, gt=0, le=50, description="Rate of the time series logged to rerun [Hz]")
     rerun_memory_limit: str = Field(
-        "256MiB",
+        "32MiB",
         pattern=r"^\d+(\.\d+)?\s*(B|KiB|MiB|GiB|KB|MB|GB|%)$",
-        description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)",
+        description="Buffer the rerun gRPC server keeps for late viewers, oldest dropped first (~0.4 MB/s of "
+        "telemetry: 32MiB is the last ~80 s; a viewer that joins late replays all of it before it shows now)",
     )
     upload_max_bytes: int = Field(
         50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]"

@@ -73,6 +73,24 @@ def run_bench(args: argparse.Namespace) -> int:
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
             )
+            browsers = None
+            if args.browser:  # dashboard twice, teleop page, rerun viewer, in headless Chromium
+                urls = [
+                    links["dashboard"],
+                    links["dashboard"],
+                    links["teleop"],
+                    *([links["rerun"]] if "rerun" in links else []),
+                ]
+                browsers = await asyncio.create_subprocess_exec(
+                    sys.executable,
+                    "-m",
+                    "server.service.bench_browsers",
+                    str(args.seconds),
+                    args.screenshot,
+                    *urls,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                )
             samples = []
             wall0, robot0 = time.monotonic(), rt.snapshot().t
             t_end = wall0 + args.seconds + 1.0
@@ -82,6 +100,13 @@ def run_bench(args: argparse.Namespace) -> int:
             wall = time.monotonic() - wall0
             robot = rt.snapshot().t - robot0
             out, err = await proc.communicate()
+            if browsers is not None:
+                b_out, b_err = await browsers.communicate()
+                result["browsers"] = (
+                    json.loads(b_out.decode().strip().splitlines()[-1])
+                    if browsers.returncode == 0 and b_out.strip()
+                    else {"error": b_err.decode()[-500:]}
+                )
             client = (
                 json.loads(out.decode().strip().splitlines()[-1])
                 if proc.returncode == 0 and out.strip()

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from fake_runtime import FakeRuntime
 
 from server.runtime.snapshot import TrackPoint
@@ -174,3 +175,14 @@ def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
     assert text.startswith("**place** — place the robot on asphalt (1 of 2), then confirm")
     assert "kept cycles: asphalt 0, grass 0" in text and "5 cycles each, manual" in text
     assert learning_markdown(None).startswith("No session")
+
+
+def test_rerun_image_rate_halves_when_logging_is_slow_and_climbs_back_when_quick():
+    from web.telemetry import MIN_IMAGE_HZ, adapt_period
+
+    base = 0.2  # 5 Hz
+    assert adapt_period(0.2, 0.06, base) == 0.4  # 60 ms > a quarter of 200 ms: half the rate
+    assert adapt_period(1.6, 0.5, base) == 1.0 / MIN_IMAGE_HZ  # never below MIN_IMAGE_HZ
+    assert adapt_period(0.4, 0.05, base) == 0.4  # between: kept
+    assert adapt_period(0.4, 0.01, base) == pytest.approx(0.4 / 1.1)  # quick: a tenth faster
+    assert adapt_period(0.21, 0.001, base) == base  # never above the setting's rate
