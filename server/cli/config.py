@@ -19,5 +19,5 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "table":
         print(parameter_table(), end="")
     else:
-        print(json.dumps(Settings.load(args.config).model_dump(), indent=2))
+        print(json.dumps(Settings.load(args.config).model_dump(mode="json"), indent=2))  # the token as ***
     return 0

@@ -1,7 +1,8 @@
 """`hexroad serve` (the service: REST + dashboard + rerun over the runtime) and `hexroad bench serve`.
 
 The wiring is server/service/serve.py, the benchmark server/service/bench.py; here are their
-command lines. Ctrl-C or SIGTERM stops the servers, closes the runtime and finishes the recording.
+command lines. Ctrl-C or SIGTERM stops the servers, closes the runtime and finishes the recording. Off loopback
+the service needs a token (server/service/auth.py), printed in the URLs it shows.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 
+from server.service.auth import access_token
 from server.service.bench import run_bench
 from server.service.serve import serve, settings_and_runtime
 
@@ -24,6 +26,11 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     _common(p)
     p.add_argument("--host", help="address every server binds to (default: service.host, 127.0.0.1)")
     p.add_argument("--port", type=int, help="REST port (default: service.port, 8000; 0 = any free)")
+    p.add_argument(
+        "--token",
+        help="access token needed off loopback (default: service.token, HEXROAD_SERVICE__TOKEN; none: one is "
+        "generated and printed in the URLs); not used on 127.0.0.1 unless service.require_token",
+    )
     p.add_argument("--dashboard-port", type=int, help="viser dashboard port (default: service.dashboard_port, 8080)")
     p.add_argument(
         "--rerun-port",
@@ -88,7 +95,13 @@ def _print_ready(links: dict[str, str]) -> None:
     if "dashboard" in links:
         lines.append(f"  dashboard  {links['dashboard']}")
     if "rerun" in links:
-        lines.append(f"  rerun      {links['rerun']}")
+        lines.append(f"  rerun      {links['rerun']}  (read-only, no token)")
+    if "token" in links:
+        lines += [
+            f"  home       {links['home']}",
+            f"  token      {links['token']}  (REST: send 'Authorization: Bearer <token>'; pages: the URLs above "
+            "set a cookie; GET /api/status is open)",
+        ]
     print("\n".join(lines), flush=True)
 
 
@@ -111,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     port = s.port if args.port is None else args.port
     dport = None if args.no_dashboard else (s.dashboard_port if args.dashboard_port is None else args.dashboard_port)
     rport = None if args.no_rerun else (s.rerun_port if args.rerun_port is None else args.rerun_port)
+    token = access_token(host, s, args.token)
     asyncio.run(
         serve(
             rt,
@@ -121,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
             record=args.record,
             seconds=args.seconds,
             on_ready=_print_ready,
+            token=token,
         )
     )
     print("hexroad serve: stopped", flush=True)

@@ -19,7 +19,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, create_model, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -401,6 +401,40 @@ class ServiceSettings(_Section):
     upload_max_bytes: int = Field(
         50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]"
     )
+    token: SecretStr | None = Field(
+        None,
+        description=(
+            "Access token, needed off loopback (REST: Authorization: Bearer; pages: ?token= once, then a cookie); "
+            "None = one generated at start and printed; read at start (server/service/auth.py)"
+        ),
+    )
+    require_token: bool = Field(False, description="Require the token on loopback too (off loopback it always is)")
+
+    @field_validator("token", mode="before")
+    @classmethod
+    def _token(cls, v: Any) -> Any:
+        if isinstance(v, SecretStr):
+            v = v.get_secret_value()
+        return None if v is None or v == "" else check_token(v)
+
+    def token_value(self) -> str | None:
+        """The token as text (None: not set)."""
+        return None if self.token is None else self.token.get_secret_value()
+
+
+TOKEN_MIN_CHARS = 16
+_TOKEN_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_.~")
+
+
+def check_token(value: Any) -> str:
+    """``value`` if it can be a token (URL- and cookie-safe, at least TOKEN_MIN_CHARS), else ValueError."""
+    if not isinstance(value, str):
+        raise ValueError("token: must be text")
+    if len(value) < TOKEN_MIN_CHARS:
+        raise ValueError(f"token: at least {TOKEN_MIN_CHARS} characters, got {len(value)}")
+    if not set(value) <= _TOKEN_CHARS:
+        raise ValueError("token: only letters, digits and - _ . ~ (it goes into URLs and a cookie)")
+    return value
 
 
 class Settings(BaseSettings):

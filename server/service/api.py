@@ -9,6 +9,10 @@ changes nothing. ``POST /api/stop`` takes no body and cannot fail validation: st
 Clients must send ``Content-Type: application/json`` with a JSON body (FastAPI does not parse a
 body without it). A terrain model is loaded either from a path on the server
 (``{"path": "..."}``) or uploaded as the raw file (``Content-Type: application/octet-stream``).
+
+Access (server/service/auth.py): open on loopback; bound elsewhere, every request but
+``GET /api/status`` needs the token, as ``Authorization: Bearer <token>`` or the cookie a page opened
+with ``?token=<token>`` sets.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ from fastapi.staticfiles import StaticFiles
 
 from server.resources import STATIC_DIR
 from server.runtime.interface import RuntimeInterface
+from server.service import dashboard_proxy
+from server.service.auth import TokenGate
 from server.service.bodies import field_errors, teleop_limits
 from server.service.routes import commands, learning, pages, sim, state
 
@@ -29,12 +35,19 @@ __all__ = ["STATIC_DIR", "create_app", "teleop_limits"]
 
 
 def create_app(
-    runtime: RuntimeInterface, *, links: dict[str, str] | None = None, static_dir: Path = STATIC_DIR
+    runtime: RuntimeInterface,
+    *,
+    links: dict[str, str] | None = None,
+    static_dir: Path = STATIC_DIR,
+    token: str | None = None,
+    upstream: dict[str, str] | None = None,
 ) -> FastAPI:
     """The FastAPI app over ``runtime`` (server.runtime.interface.RuntimeInterface).
 
     ``links``: URLs of the other viewers (dashboard, rerun) shown by ``GET /`` and ``/api/info``;
-    the service fills it in once they listen.
+    the service fills it in once they listen. ``token``: every request but ``GET /api/status`` needs
+    it (server.service.auth.TokenGate); None = open (loopback). ``upstream``: where the
+    ``/dashboard/`` proxy finds viser (server.service.dashboard_proxy), filled in once it listens.
     """
     app = FastAPI(
         title="hexroad",
@@ -46,6 +59,7 @@ def create_app(
     )
     app.state.runtime = runtime
     app.state.links = links if links is not None else {}
+    app.state.upstream = upstream if upstream is not None else {}
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -67,4 +81,7 @@ def create_app(
     app.include_router(commands.router(runtime))
     app.include_router(learning.router(runtime))
     app.include_router(sim.router(runtime))
+    app.include_router(dashboard_proxy.router(app.state.upstream))
+    if token is not None:
+        app.add_middleware(TokenGate, token=token)  # outermost: before routing, for every route and mount
     return app

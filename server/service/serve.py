@@ -5,6 +5,12 @@ run on an event loop and thread of their own, so a request or a viewer never del
 viser runs its own thread and loop, the dashboard and the rerun logger one thread each, and the rerun
 web viewer's static files a child process (``rerun --serve-web``), all bound to ``host``. A signal
 stops the servers, closes the runtime and finishes the recording.
+
+With a ``token`` (server.service.auth: any host but loopback, or ``service.require_token``) the REST
+app is gated by it, and viser binds 127.0.0.1 only: the dashboard is reached through the REST port's
+``/dashboard/`` proxy (server.service.dashboard_proxy), behind the same gate. rerun (read-only
+telemetry) stays bound to ``host`` without a token. ``on_ready`` gets the links with ``?token=`` on
+the pages and the token itself under ``"token"``; ``/api/info`` and ``GET /`` show them without.
 """
 
 from __future__ import annotations
@@ -73,11 +79,14 @@ async def serve(
     seconds: float | None = None,
     on_ready: Callable[[dict[str, str]], None] | None = None,
     install_signals: bool = True,
+    token: str | None = None,
 ) -> dict[str, Any]:
-    """Run runtime + REST + dashboard + rerun until a signal, ``seconds``, or the runtime ends."""
+    """Run runtime + REST + dashboard + rerun until a signal, ``seconds``, or the runtime ends;
+    ``token``: the access token every request but ``GET /api/status`` needs (None: open)."""
     import uvicorn
 
     from server.service.api import create_app
+    from server.service.auth import with_token
     from web.dashboard import Dashboard
     from web.telemetry import Telemetry
 
@@ -89,8 +98,19 @@ async def serve(
                 loop.add_signal_handler(sig, stop.set)
 
     links: dict[str, str] = {}
-    app = create_app(runtime, links=links)
-    config = uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on", ws="websockets-sansio")
+    upstream: dict[str, str] = {}
+    app = create_app(runtime, links=links, token=token, upstream=upstream)
+    # No permessage-deflate: the proxied dashboard's traffic is mostly JPEG and packed arrays, which
+    # do not shrink, and deflating it would cost the REST loop's CPU (viser does not compress either).
+    config = uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        log_level="warning",
+        lifespan="on",
+        ws="websockets-sansio",
+        ws_per_message_deflate=False,
+    )
     sock = _listen(host, port)
     server = _Server(config)
     # The runtime's loops get an event loop (and a thread) of their own: a REST request, a status
@@ -114,9 +134,17 @@ async def serve(
         rest = f"http://{host}:{rest_port}"
         links.update({"rest": rest, "teleop": f"{rest}/teleop", "docs": f"{rest}/docs"})
         if dashboard_port is not None:
-            dash = Dashboard(runtime, host=host, port=dashboard_port, teleop_url=f"{rest}/teleop")
+            proxied = token is not None  # viser on 127.0.0.1 only, reached through /dashboard/ behind the gate
+            dash = Dashboard(
+                runtime,
+                host="127.0.0.1" if proxied else host,
+                port=dashboard_port,
+                teleop_url="/teleop" if proxied else f"{rest}/teleop",
+            )
             got = await asyncio.to_thread(dash.start)
-            links["dashboard"] = dash.url
+            viser_host = "127.0.0.1" if proxied else (f"[{host}]" if ":" in host else host)
+            upstream["dashboard"] = f"{viser_host}:{got}"
+            links["dashboard"] = f"{rest}/dashboard/" if proxied else dash.url
             if dashboard_port and got != dashboard_port:
                 print(f"hexroad serve: dashboard port {dashboard_port} was taken; serving on {got}", file=sys.stderr)
         if rerun_port is not None or record:
@@ -136,7 +164,12 @@ async def serve(
                 links["rerun_grpc"] = tele.grpc_uri
         info.update(links)
         if on_ready:
-            on_ready(dict(links))
+            shown = dict(links)
+            if token is not None:
+                pages = ("teleop", "docs", "dashboard")
+                shown.update({k: with_token(v, token) for k, v in links.items() if k in pages})
+                shown.update(home=with_token(f"{rest}/", token), token=token)
+            on_ready(shown)
         waits = [asyncio.create_task(stop.wait(), name="signal"), rt_task, srv_task]
         if seconds is not None:
             waits.append(asyncio.create_task(asyncio.sleep(seconds), name="timer"))
