@@ -87,6 +87,7 @@ async def join(ws: WebSocket, up_addr: str | None) -> None:
             max_size=None,
             proxy=None,
             open_timeout=10,
+            close_timeout=2,
         )
     except (OSError, TimeoutError, websockets.exceptions.InvalidHandshake):
         await ws.close(code=1011, reason="dashboard: viser does not answer")
