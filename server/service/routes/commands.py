@@ -94,6 +94,11 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if ctype == "application/octet-stream":
             limit = runtime.settings.service.upload_max_bytes
+            declared = request.headers.get("content-length", "")
+            if declared.isdigit() and int(declared) > limit:  # refused before a byte is read
+                raise HTTPException(
+                    413, detail=f"file: {declared} bytes, larger than service.upload_max_bytes = {limit}"
+                )
             data = bytearray()
             async for chunk in request.stream():
                 data += chunk

@@ -64,7 +64,7 @@ def service():
 
 
 def test_links_carry_the_token_and_viser_is_on_loopback_only(service):
-    rt, token, viser_port, links = service
+    _, token, viser_port, links = service
     rest = links["rest"]
     assert rest.startswith("http://127.0.0.2:") and "token" not in rest
     assert links["token"] == token
@@ -90,7 +90,7 @@ def test_commands_need_the_token_over_http(service):
 
 
 def test_dashboard_through_the_rest_port_with_the_cookie(service):
-    rt, token, _, links = service
+    links = service[3]
     status, _, _ = _http("GET", links["rest"] + "/dashboard/")
     assert status == 401
     status, headers, page = _http("GET", links["dashboard"])
