@@ -29,8 +29,10 @@ COPY perception ./perception
 COPY web ./web
 RUN pip install --no-deps .
 
-# 8000 REST (FastAPI), 8080 dashboard (viser), 9876 rerun gRPC, 9877 rerun web viewer
-EXPOSE 8000 8080 9876 9877
+# 8000 REST (FastAPI), the teleop page and the dashboard (/dashboard/, viser proxied), 9876 rerun gRPC,
+# 9877 rerun web viewer. Bound to 0.0.0.0, the service needs its token (HEXROAD_SERVICE__TOKEN; unset:
+# one is generated and printed in the URLs of the log); viser itself listens on the container's 127.0.0.1.
+EXPOSE 8000 9876 9877
 
 # No device given: the embedded simulator. The real robot: `hexroad serve --serial /dev/ttyUSB0`
 # (docker/compose.yaml, service "robot").

@@ -16,6 +16,7 @@ import time
 from typing import Any
 
 from server.runtime.snapshot import Mode
+from server.service.auth import access_token
 from server.service.serve import serve, settings_and_runtime
 
 
@@ -31,6 +32,7 @@ def _viser_version() -> str:
 def run_bench(args: argparse.Namespace) -> int:
     settings, rt = settings_and_runtime(args)
     host = "127.0.0.1"
+    token = access_token(host, settings.service, getattr(args, "token", None))  # with service.require_token
     result: dict[str, Any] = {}
 
     async def main() -> None:
@@ -52,6 +54,7 @@ def run_bench(args: argparse.Namespace) -> int:
                 str(args.poll_hz),
                 str(args.seconds),
                 _viser_version(),
+                token or "",
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
             )
@@ -88,6 +91,7 @@ def run_bench(args: argparse.Namespace) -> int:
                     "ticks": last.ticks - base.ticks,
                     "seconds": args.seconds,
                     "dashboard_clients": args.clients,
+                    "dashboard_proxied": token is not None,  # through the REST port's /dashboard/ (a token)
                     "dashboard_bytes_per_client": client.get("bytes_per_client"),
                     "rest_poll_hz": args.poll_hz,
                     "rest_polls": client.get("polls"),
@@ -118,6 +122,7 @@ def run_bench(args: argparse.Namespace) -> int:
             rerun_port=None if args.no_rerun else 0,
             seconds=args.seconds + settings.gait.stand_s + 6.0,
             on_ready=lambda links: ready.set_result(links),
+            token=token,
         )
         if not d.done():
             d.cancel()

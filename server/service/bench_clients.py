@@ -1,7 +1,9 @@
 """The clients of `hexroad bench serve`, in a process of their own: N websocket viewers of the dashboard
 and a REST poller of GET /api/status; prints one JSON line (bytes per viewer, polls, REST latency).
 
-python -m server.service.bench_clients DASHBOARD_URL REST_URL N POLL_HZ SECONDS VISER_VERSION
+python -m server.service.bench_clients DASHBOARD_URL REST_URL N POLL_HZ SECONDS VISER_VERSION [TOKEN]
+
+With a token, DASHBOARD_URL is the service's /dashboard/?token=... proxy and the poller sends it too.
 """
 
 import asyncio
@@ -14,11 +16,13 @@ import websockets
 from websockets.typing import Subprotocol
 
 dash, rest, n, hz, seconds = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
+token = sys.argv[7] if len(sys.argv) > 7 and sys.argv[7] else None
 
 
 async def viewer(i, out):
     protocols = [Subprotocol("viser-v" + sys.argv[6])] if sys.argv[6] else None
-    async with websockets.connect(dash.replace("http", "ws"), max_size=None, subprotocols=protocols) as ws:
+    url = dash.replace("http", "ws", 1)  # with a token: the proxy, ?token= in the URL
+    async with websockets.connect(url, max_size=None, subprotocols=protocols, proxy=None) as ws:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             try:
@@ -29,7 +33,8 @@ async def viewer(i, out):
 
 
 async def poller(lat):
-    async with httpx2.AsyncClient(base_url=rest, timeout=5.0) as c:
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
+    async with httpx2.AsyncClient(base_url=rest, timeout=5.0, headers=headers) as c:
         period = 1.0 / hz
         nxt = time.monotonic()
         end = nxt + seconds

@@ -56,9 +56,18 @@ def test_servo_subcommands_exist_in_the_cli():
 
 def test_ports_are_exposed_and_published():
     exposed = set(_instructions("EXPOSE")[0].split())
-    assert exposed == {"8000", "8080", "9876", "9877"}
+    assert exposed == {"8000", "9876", "9877"}  # the dashboard is proxied on 8000 behind the token
     for port in exposed:
         assert f'"{port}:{port}"' in COMPOSE
+    assert '"8080:8080"' not in COMPOSE  # viser listens on the container's 127.0.0.1 only
+
+
+def test_the_container_binds_off_loopback_with_the_token_from_the_environment():
+    from server.service.auth import is_loopback
+
+    assert "HEXROAD_SERVICE__HOST=0.0.0.0" in DOCKERFILE and not is_loopback("0.0.0.0")
+    m = re.search(r"^\s+HEXROAD_SERVICE__TOKEN: (\S+)", COMPOSE, re.M)
+    assert m and m.group(1) == "${HEXROAD_SERVICE__TOKEN:-}", "compose passes the token through"
 
 
 def test_robot_service_passes_bus_and_camera_and_sim_is_default():
