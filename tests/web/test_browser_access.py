@@ -140,10 +140,13 @@ def test_dashboard_through_the_proxy_with_the_token_and_its_cookie(service, brow
         (cookie,) = ctx.cookies()
         assert cookie["value"] == TOKEN and cookie["httpOnly"] and cookie["sameSite"] == "Strict"
         assert not _status(rest)["running"]
-        page.get_by_role("button", name="Start").click(timeout=30_000)
+        # A DOM click on the button (React's onClick): on a loaded box Playwright's pointer click can
+        # wait for ever to scroll a page whose renderer is busy drawing; tests/web/test_browser.py
+        # clicks with the pointer.
+        page.get_by_role("button", name="Start").dispatch_event("click", timeout=60_000)
         st = _wait(lambda: (s := _status(rest))["running"] and s, 30, "running after Start")
         assert st["mode"] == "autonomous"
-        page.get_by_role("button", name="Stop").click(timeout=30_000)
+        page.get_by_role("button", name="Stop").dispatch_event("click", timeout=60_000)
         _wait(lambda: not _status(rest)["running"], 30, "stopped after Stop")
         # the cookie lets the teleop page and its status stream in, without ?token=
         page.goto(f"{rest}/teleop", wait_until="load")
