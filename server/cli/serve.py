@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import sys
 
 from server.service.auth import access_token
 from server.service.bench import run_bench
@@ -125,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
     dport = None if args.no_dashboard else (s.dashboard_port if args.dashboard_port is None else args.dashboard_port)
     rport = None if args.no_rerun else (s.rerun_port if args.rerun_port is None else args.rerun_port)
     token = access_token(host, s, args.token)
+    if token is None and args.token:
+        note = f"hexroad serve: {host} is loopback, open without a token (service.require_token to need it)"
+        print(note, file=sys.stderr)
     asyncio.run(
         serve(
             rt,

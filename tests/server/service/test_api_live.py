@@ -21,12 +21,16 @@ from pathlib import Path
 import psutil
 import pytest
 
+from server.service.client import auth_headers, client_token
+
 ROOT = Path(__file__).resolve().parents[3]
 
 
 def _req(method: str, url: str, body: dict | None = None) -> tuple[int, dict]:
+    """The REST call; with HEXROAD_SERVICE__TOKEN set (the service's token) it is sent as the bearer."""
     data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    headers = {"Content-Type": "application/json", **auth_headers(client_token())}
+    req = urllib.request.Request(url, data=data, method=method, headers=headers)
     try:
         with urllib.request.urlopen(req, timeout=10) as r:
             return r.status, json.loads(r.read())

@@ -50,8 +50,17 @@ def service():
         got.set()
 
     def run() -> None:
-        kw = {"host": "127.0.0.2", "port": 0, "dashboard_port": viser_port, "rerun_port": None}
-        asyncio.run(serve(rt, **kw, on_ready=on_ready, install_signals=False, token=token))
+        main = serve(
+            rt,
+            host="127.0.0.2",
+            port=0,
+            dashboard_port=viser_port,
+            rerun_port=None,
+            on_ready=on_ready,
+            install_signals=False,
+            token=token,
+        )
+        asyncio.run(main)
 
     t = threading.Thread(target=run, daemon=True)
     t.start()
