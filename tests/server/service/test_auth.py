@@ -206,3 +206,31 @@ def test_urls_with_token():
     assert auth.with_token("http://h:1/teleop", "abc") == "http://h:1/teleop?token=abc"
     assert auth.with_token("http://h:1/?x=1", "abc") == "http://h:1/?x=1&token=abc"
     assert auth.with_token("http://h:1/", None) == "http://h:1/"
+
+
+def test_a_websocket_without_the_denial_extension_is_closed_with_1008():
+    import asyncio
+
+    reached = []
+
+    async def app(scope, receive, send):
+        reached.append(scope)
+
+    sent = []
+
+    async def send(message):
+        sent.append(message)
+
+    async def receive():
+        return {"type": "websocket.connect"}
+
+    gate = auth.TokenGate(app, TOKEN)
+    scope = {"type": "websocket", "path": "/api/stream", "headers": [], "query_string": b"", "server": ("h", 1)}
+    asyncio.run(gate(scope, receive, send))
+    assert reached == [] and sent == [{"type": "websocket.close", "code": 1008, "reason": "token required"}]
+
+
+def test_a_malformed_cookie_header_is_as_if_none_were_sent(client, rt):
+    r = client.post("/api/start", headers={"Cookie": 'hexroad_token_80="unterminated; \x7f=;;'})
+    assert r.status_code == 401 and rt.calls == []
+    assert client.post("/api/start", headers={**BEARER, "Cookie": "garbage=\x7f"}).status_code == 200
