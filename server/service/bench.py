@@ -59,11 +59,13 @@ def run_bench(args: argparse.Namespace) -> int:
                 stderr=subprocess.PIPE,
             )
             samples = []
+            cpu0 = time.process_time()  # every thread of the service: runtime, REST, proxy, viser, dashboard
             t_end = time.monotonic() + args.seconds + 1.0
             while time.monotonic() < t_end:
                 await asyncio.sleep(1.0)
                 samples.append(rt.snapshot().loops["gait"])
             out, err = await proc.communicate()
+            cpu_s = time.process_time() - cpu0
             client = (
                 json.loads(out.decode().strip().splitlines()[-1])
                 if proc.returncode == 0 and out.strip()
@@ -92,6 +94,7 @@ def run_bench(args: argparse.Namespace) -> int:
                     "seconds": args.seconds,
                     "dashboard_clients": args.clients,
                     "dashboard_proxied": token is not None,  # through the REST port's /dashboard/ (a token)
+                    "service_cpu_s": round(cpu_s, 2),  # CPU time of the service process while the clients ran
                     "dashboard_bytes_per_client": client.get("bytes_per_client"),
                     "rest_poll_hz": args.poll_hz,
                     "rest_polls": client.get("polls"),
