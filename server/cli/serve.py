@@ -11,6 +11,7 @@ import argparse
 import asyncio
 import sys
 
+from server.config.settings import check_token
 from server.service.auth import access_token
 from server.service.bench import run_bench
 from server.service.serve import serve, settings_and_runtime
@@ -119,6 +120,11 @@ def _check_ports(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check_ports(args)
+    if args.token is not None:  # before the runtime is built
+        try:
+            check_token(args.token)
+        except ValueError as e:
+            raise ValueError(f"--{e}") from None  # "--token: ..."
     settings, rt = settings_and_runtime(args)
     s = settings.service
     host = args.host or s.host

@@ -97,3 +97,12 @@ def test_print_ready_shows_the_token_in_the_page_urls(capsys):
     assert f"token      {t}  (REST: send 'Authorization: Bearer <token>'" in out
     _print_ready({"rest": "http://127.0.0.1:8000", "docs": "d", "teleop": "t"})
     assert "token" not in capsys.readouterr().out  # loopback: as before
+
+
+def test_a_bad_token_option_is_one_line_before_anything_starts():
+    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--host", "127.0.0.2", "--token", "too short"]
+    r = subprocess.run(
+        cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=dict(os.environ, MUJOCO_GL="egl")
+    )
+    assert r.returncode == 2
+    assert r.stderr.splitlines() == ["hexroad: error: --token: at least 16 characters, got 9"]
