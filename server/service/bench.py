@@ -17,6 +17,7 @@ from typing import Any
 
 from server.runtime.rows import CycleRow
 from server.runtime.snapshot import Mode
+from server.service.auth import access_token
 from server.service.serve import serve, settings_and_runtime
 
 
@@ -43,6 +44,7 @@ def classification_figures(rows: list[CycleRow]) -> dict[str, Any]:
 def run_bench(args: argparse.Namespace) -> int:
     settings, rt = settings_and_runtime(args)
     host = "127.0.0.1"
+    token = access_token(host, settings.service, getattr(args, "token", None))  # with service.require_token
     result: dict[str, Any] = {}
 
     async def main() -> None:
@@ -70,6 +72,7 @@ def run_bench(args: argparse.Namespace) -> int:
                 str(args.poll_hz),
                 str(args.seconds),
                 _viser_version(),
+                token or "",
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
             )
@@ -92,6 +95,7 @@ def run_bench(args: argparse.Namespace) -> int:
                     stderr=subprocess.PIPE,
                 )
             samples = []
+            cpu0 = time.process_time()  # every thread of the service: runtime, REST, proxy, viser, dashboard
             wall0, robot0 = time.monotonic(), rt.snapshot().t
             t_end = wall0 + args.seconds + 1.0
             while time.monotonic() < t_end:
@@ -100,6 +104,7 @@ def run_bench(args: argparse.Namespace) -> int:
             wall = time.monotonic() - wall0
             robot = rt.snapshot().t - robot0
             out, err = await proc.communicate()
+            cpu_s = time.process_time() - cpu0
             if browsers is not None:
                 b_out, b_err = await browsers.communicate()
                 result["browsers"] = (
@@ -137,6 +142,8 @@ def run_bench(args: argparse.Namespace) -> int:
                     "ticks": last.ticks - base.ticks,
                     "seconds": args.seconds,
                     "dashboard_clients": args.clients,
+                    "dashboard_proxied": token is not None,  # through the REST port's /dashboard/ (a token)
+                    "service_cpu_s": round(cpu_s, 2),  # CPU time of the service process while the clients ran
                     "dashboard_bytes_per_client": client.get("bytes_per_client"),
                     "rest_poll_hz": args.poll_hz,
                     "rest_polls": client.get("polls"),
@@ -167,6 +174,7 @@ def run_bench(args: argparse.Namespace) -> int:
             rerun_port=None if args.no_rerun else 0,
             seconds=None,
             on_ready=lambda links: ready.set_result(links),
+            token=token,
         )
         if not d.done():
             d.cancel()
