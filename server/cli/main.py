@@ -16,6 +16,7 @@ import sys
 COMMAND_MODULES = [
     "server.cli.config",
     "server.cli.terrain",
+    "server.cli.terrain_model",
     "server.cli.sim",
     "server.cli.servo",
     "server.cli.vision",
