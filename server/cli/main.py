@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "server.cli.config",
     "server.cli.terrain",
     "server.cli.sim",
+    "server.cli.roads",
     "server.cli.servo",
     "server.cli.vision",
     "server.cli.serve",
