@@ -248,6 +248,14 @@ class VisionSettings(_Section):
             "Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
         ),
     )
+    forward_speed: str = Field(
+        "constant",
+        pattern="^(constant|path)$",
+        description=(
+            "Forward speed while vision steers: constant = gait.default_speed_m_s (hexroad), path = v = c_v · path "
+            "length, 0 without a path (the seed's Alg. 4.4 line 51; docs/fusion.md)"
+        ),
+    )
 
 
 class QualitySettings(_Section):

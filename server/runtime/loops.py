@@ -79,6 +79,7 @@ class Loops:
         self.teleop_cmd = (0.0, 0.0, -math.inf)  # speed, turn, robot time of the command
         self.visual = (0.0, 0.0)
         self.visual_omegas: list[float] = []
+        self.visual_speeds: list[float] = []
         self.quality = 0.0
         self.vision_view: VisionView | None = None
         self.frame: Frame | None = None
@@ -250,20 +251,28 @@ class Loops:
             self.log(f"switch to {decision.active.value}: {decision.reason}")
 
     def _command_for_next_cycle(self) -> tuple[float, float]:
-        """(speed, turn) for the next gait cycle: the robot walks at a constant speed (§4.2.2) and
-        the active controller gives the turn rate (visual: ω of §4.3.3, 0 when no path is seen;
-        tactile: θ̇ of Eq. 4.3 times the gait's full turn rate, control/tactile.py)."""
+        """(speed, turn) for the next gait cycle: the active controller gives the turn rate (visual: ω
+        of §4.3.3, 0 when no path is seen; tactile: θ̇ of Eq. 4.3 times the gait's full turn rate,
+        control/tactile.py). The robot walks at a constant speed (§4.2.2), or, while vision steers
+        with ``vision.forward_speed = "path"``, at v = c_v · path length of Alg. 4.4 (0: no path, stop)."""
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
-            return speed, self.visual_turn()
-        self.visual_omegas = []
+            v, turn = self.visual_command()
+            return (v if self.settings.vision.forward_speed == "path" else speed), turn
+        self.visual_omegas, self.visual_speeds = [], []
         return speed, turn_rate(self.tactile.action, self.limits()[1])
 
-    def visual_turn(self) -> float:
-        """The mean ω of the frames seen during the last cycle: one gait cycle turns ~2.5 s on one
-        command, which a single frame (a shadow edge, a bush) should not set alone."""
+    def visual_command(self) -> tuple[float, float]:
+        """(v, ω): the means over the frames seen during the last cycle. One gait cycle turns ~2.5 s
+        on one command, which a single frame (a shadow edge, a bush) should not set alone."""
         omegas, self.visual_omegas = self.visual_omegas, []
-        return float(np.mean(omegas)) if omegas else self.visual[1]
+        speeds, self.visual_speeds = self.visual_speeds, []
+        v = float(np.mean(speeds)) if speeds else self.visual[0]
+        return v, (float(np.mean(omegas)) if omegas else self.visual[1])
+
+    def visual_turn(self) -> float:
+        """The mean ω of the frames seen during the last cycle (see visual_command)."""
+        return self.visual_command()[1]
 
     def command_cycle(self, speed: float, turn: float) -> None:
         """Command the next gait cycle through the §4.2.3 alternation (it says whether to classify)."""
@@ -304,6 +313,7 @@ class Loops:
             self.quality = 0.0
             self.visual = (0.0, 0.0)
             self.visual_omegas.append(0.0)
+            self.visual_speeds.append(0.0)
             self.frame = frame
         else:
             if self.vision.theta_deg is None and self.settings.vision.method == "intrinsic":
@@ -314,6 +324,7 @@ class Loops:
             self.quality = res.quality
             self.visual = (res.v, res.omega)
             self.visual_omegas.append(res.omega)
+            self.visual_speeds.append(res.v)
             self.vision_view = VisionView.of(frame, res)
         self._update_switch()
 
