@@ -100,6 +100,8 @@ def run_detect(args: argparse.Namespace) -> int:
         if not 0 <= args.tau <= 255:
             raise ValueError(f"--tau must be in 0..255, got {args.tau}")
         vis.s = s.vision.model_copy(update={"threshold": "fixed", "tau": args.tau})
+    # Independent images, not a stream: each learns its own colour table (no refresh across images).
+    vis.s = vis.s.model_copy(update={"colour_refresh_frames": 1})
     images = [(Path(p), read_rgb(p)) for p in args.images]
     out = Path(args.out)
     inputs = {p.resolve() for p, _ in images}

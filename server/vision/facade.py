@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from control.visual import steering
-from perception.vision.colour import colour_mask, learn_bottom_centre
+from perception.vision.colour import AutonomousColour, colour_mask, learn_bottom_centre
 from perception.vision.image import ImageError, check_rgb
 from perception.vision.intrinsic import calibrate_theta
 from perception.vision.path import Path as RoadPath
@@ -85,6 +85,7 @@ class Vision:
         self.quality_model = load_quality_model(quality.model_file)
         self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
         self._detector: IntrinsicDetector | None = None
+        self._colour: AutonomousColour | None = None
         #: path-search mode and reference-region centre while the learning wizard walks a terrain
         self.search_mode: str | None = None
         self.roi_centre = 0.5
@@ -149,7 +150,18 @@ class Vision:
             det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
         return det
 
+    def colour(self) -> AutonomousColour:
+        """The frame stream's colour recognition: relearns its table every ``colour_refresh_frames`` (§4.3.1)."""
+        s = self.s
+        c = self._colour
+        key = (s.colour_threshold, s.colour_refresh_frames, s.roi_width_frac, s.roi_height_frac)
+        if c is None or (c.threshold, c.every_n, c.width_frac, c.height_frac) != key:
+            c = self._colour = AutonomousColour(*key)
+        return c
+
     def mask(self, rgb: np.ndarray, method: str | None = None) -> np.ndarray:
+        """The road mask of one image on its own (colour: a table learnt from this image); a frame
+        stream goes through :meth:`process`, whose colour table is relearnt only every N frames."""
         method = method or self.s.method
         if method == "intrinsic":
             return self.detector()(rgb)
@@ -163,7 +175,10 @@ class Vision:
         return find_path(mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode)
 
     def process(self, rgb: object, method: str | None = None) -> VisionResult:
-        """Frame -> mask -> path -> (ω, v), and q. A frame that is not an image gives q = 0, ω = v = 0."""
+        """Frame -> mask -> path -> (ω, v), and q, for the next frame of a stream (the runtime's).
+
+        A frame that is not an image gives q = 0, ω = v = 0. Colour relearns its table from the
+        bottom centre on the first frame and then every ``vision.colour_refresh_frames`` (§4.3.1)."""
         method = method or self.s.method
         try:
             img = check_rgb(rgb)  # type: ignore[arg-type]
@@ -176,6 +191,8 @@ class Vision:
             inv = det.invariant(img)
             mask = det.mask_of(inv)
             invariant = equalise(inv)
+        elif method == "colour":
+            mask = self.colour()(img)
         else:
             mask = self.mask(img, method)
         path = self.path(mask)
