@@ -17,6 +17,8 @@ Images are RGB uint8 (H, W, 3).
 
 from __future__ import annotations
 
+import itertools
+import math
 from functools import lru_cache
 
 import cv2
@@ -51,6 +53,14 @@ def _scaled(hsv: np.ndarray) -> np.ndarray:
     return hsv * np.array([1.0, 0.5, 0.25])
 
 
+@lru_cache(maxsize=1)
+def _cell_scaled() -> np.ndarray:
+    """``_scaled(_cell_hsv())``, computed once."""
+    out = _scaled(_cell_hsv())
+    out.flags.writeable = False
+    return out
+
+
 def delta_e(hsv_e: npt.ArrayLike, hsv_l: npt.ArrayLike) -> np.ndarray:
     """Colour distance ΔE* of Eq. 4.9 between HSV colours (OpenCV 8-bit scales), broadcasting.
 
@@ -61,6 +71,38 @@ def delta_e(hsv_e: npt.ArrayLike, hsv_l: npt.ArrayLike) -> np.ndarray:
     dh = np.abs(he[..., 0] - hl[..., 0])
     dh = np.minimum(dh, 180.0 - dh)
     return np.sqrt(dh**2 + (he[..., 1] - hl[..., 1]) ** 2 / 4.0 + (he[..., 2] - hl[..., 2]) ** 2 / 16.0)
+
+
+@lru_cache(maxsize=4)
+def _voxels(threshold: float) -> tuple[np.ndarray, int, tuple[int, int, int]]:
+    """Each cell's voxel (flat index) in a grid of the (H, S/2, V/4) space with edges <= threshold,
+    H wrapping round; the dilation r (voxels) that covers a ball of radius threshold; grid shape.
+    S and V are padded by r voxels on each side, so a roll never wraps them."""
+    n_h = max(1, math.ceil(180.0 / threshold))
+    edge = 180.0 / n_h  # <= threshold, and a whole number of voxels round the hue circle
+    r = math.ceil(threshold / edge)
+    c = _cell_scaled()
+    ih = np.minimum((c[:, 0] / edge).astype(np.int64), n_h - 1)
+    i_s = (c[:, 1] / edge).astype(np.int64) + r
+    iv = (c[:, 2] / edge).astype(np.int64) + r
+    shape = (n_h, int(i_s.max()) + r + 1, int(iv.max()) + r + 1)
+    flat = np.ravel_multi_index((ih, i_s, iv), shape)
+    flat.flags.writeable = False
+    return flat, r, shape
+
+
+def _candidates(keys: np.ndarray, threshold: float) -> np.ndarray:
+    """Cells that can lie within ΔE* < threshold of a learnt cell: those in a voxel at most r voxels
+    (per axis) from a learnt cell's voxel (each term of Eq. 4.9 is at most ΔE*). A superset of the
+    answer, so the exact query on it gives the same table as on all 64³ cells, several times faster."""
+    flat, r, shape = _voxels(float(threshold))
+    occ = np.zeros(shape, dtype=bool)
+    occ.reshape(-1)[flat[keys]] = True
+    grown = occ.copy()
+    for dh, ds, dv in itertools.product(range(-r, r + 1), repeat=3):
+        if dh or ds or dv:
+            grown |= np.roll(occ, (dh, ds, dv), axis=(0, 1, 2))
+    return np.flatnonzero(grown.reshape(-1)[flat])
 
 
 def learn(table: np.ndarray | None, rgb_pixels: np.ndarray, threshold: float) -> np.ndarray:
@@ -78,10 +120,12 @@ def learn(table: np.ndarray | None, rgb_pixels: np.ndarray, threshold: float) ->
         return out
     q = px >> _SHIFT
     keys = np.unique((q[:, 0].astype(np.int64) << 12) | (q[:, 1].astype(np.int64) << 6) | q[:, 2])
-    learnt = _scaled(_cell_hsv()[keys])
+    cells = _cell_scaled()
+    learnt = cells[keys]
+    cand = _candidates(keys, threshold)
     wrapped = np.concatenate([learnt, learnt + [180.0, 0, 0], learnt - [180.0, 0, 0]])
-    d, _ = cKDTree(wrapped).query(_scaled(_cell_hsv()), k=1, distance_upper_bound=threshold)
-    out.reshape(-1)[d < threshold] = True
+    d, _ = cKDTree(wrapped).query(cells[cand], k=1, distance_upper_bound=threshold)
+    out.reshape(-1)[cand[d < threshold]] = True
     return out
 
 
@@ -100,7 +144,11 @@ def colour_mask(rgb: np.ndarray, table: np.ndarray) -> np.ndarray:
     """Road mask by table look-up: uint8 (H, W), 1 road, 0 not road."""
     rgb = check_rgb(rgb)
     q = rgb >> _SHIFT
-    idx = (q[..., 0].astype(np.int32) << 12) | (q[..., 1].astype(np.int32) << 6) | q[..., 2]
+    idx = q[..., 0].astype(np.int32)  # (r << 12) | (g << 6) | b, in place
+    idx <<= 6
+    idx |= q[..., 1]
+    idx <<= 6
+    idx |= q[..., 2]
     return np.take(table.reshape(-1).view(np.uint8), idx)
 
 

@@ -24,6 +24,18 @@ def test_table_equals_brute_force_eq_4_9():
     assert 0 < table.sum() < table.size
 
 
+@pytest.mark.parametrize("thr", [3.0, 12.0, 40.0])
+def test_table_of_many_colours_equals_brute_force_with_hue_wrap(thr):
+    # the candidate voxels of learn() must never drop a cell: wide S/V spreads, hues either side of 0/180
+    rng = np.random.default_rng(int(thr))
+    learnt = np.concatenate([rng.integers(0, 256, (40, 3)), [[250, 10, 40], [250, 40, 10]]]).astype(np.uint8)
+    table = col.learn(None, learnt, thr)
+    cells = col._cell_hsv()
+    lhsv = cells[((learnt >> 2).astype(int) * [4096, 64, 1]).sum(axis=1)]
+    d = np.min([col.delta_e(cells, c) for c in lhsv], axis=0)
+    assert np.array_equal(table.reshape(-1), d < thr)
+
+
 def test_learning_adds_and_autonomous_learning_resets():
     a = col.learn(None, np.array([[200, 50, 50]], np.uint8), 8)
     ab = col.learn(a, np.array([[50, 50, 200]], np.uint8), 8)
