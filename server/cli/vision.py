@@ -78,7 +78,9 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     q.add_argument("--out", required=True, help="JSON file to write (use it as quality.model_file)")
     q.set_defaults(func=run_calibrate_quality)
 
-    b = bench.add_parser("vision", help="frames/s of both pipelines frame -> mask -> path -> (ω, v), single thread")
+    b = bench.add_parser(
+        "vision", help="frames/s of the runtime's vision tick: frame -> mask -> path -> (ω, v) -> quality, one thread"
+    )
     b.add_argument("--width", type=int, default=640)
     b.add_argument("--height", type=int, default=480)
     b.add_argument("--frames", type=int, default=300)
@@ -162,13 +164,15 @@ def run_calibrate_quality(args: argparse.Namespace) -> int:
 
 
 def bench_vision(width: int = 640, height: int = 480, frames: int = 300, settings: Settings | None = None) -> dict:
-    """Timings of both pipelines on the synthetic two-illuminant scene, cv2 single-threaded."""
+    """Frames/s of exactly the runtime's vision tick, ``Vision.process`` (frame -> mask -> path ->
+    (ω, v) -> image quality q; intrinsic also equalises the invariant for the viewers; colour
+    relearns its table every ``vision.colour_refresh_frames``), over a stream of synthetic
+    two-illuminant frames, cv2 single-threaded; then each stage alone."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.image import bottom_centre
     from perception.vision.intrinsic import calibrate_theta, invariant_fast
-    from perception.vision.path import find_path
-    from perception.vision.pipeline import IntrinsicDetector, clean, equalise, threshold_fixed, threshold_roi
+    from perception.vision.pipeline import clean, equalise, threshold_fixed, threshold_roi
     from perception.vision.synthetic import render
     from server.vision.facade import Vision
 
@@ -177,35 +181,27 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     cv2.setNumThreads(1)
     s = settings or Settings()
     vs = s.vision
-    rgb = render(width, height, seed=1).rgb
+    stream = [render(width, height, seed=k).rgb for k in range(1, 5)]  # 4 frames, each differs (noise, texture)
+    rgb = stream[0]
     t0 = time.perf_counter()
     theta, _ = calibrate_theta(rgb)
     calibrate_ms = (time.perf_counter() - t0) * 1e3
-    vis = Vision(vs, s.quality, theta_deg=theta)
-    det: IntrinsicDetector = vis.detector()
-    p = det.params
-    table = learn_bottom_centre(rgb, vs.colour_threshold, vs.roi_width_frac, vs.roi_height_frac)
 
-    def intrinsic_frame(img):
-        path = find_path(det(img), vs.eps_max_px, vs.delta_max_rows, vs.w_min_px, vs.search_mode)
-        return steering(path, vs.c_omega_rad_s, vs.c_v_m_s)
-
-    def colour_frame(img):
-        path = find_path(colour_mask(img, table), vs.eps_max_px, vs.delta_max_rows, vs.w_min_px, vs.search_mode)
-        return steering(path, vs.c_omega_rad_s, vs.c_v_m_s)
-
-    def rate(f) -> float:
-        f(rgb)
+    def rate(method: str) -> float:
+        vis = Vision(vs, s.quality, theta_deg=theta)  # a fresh stream: colour learns on its first frame
+        vis.process(rgb, method)
         t = time.perf_counter()
-        for _ in range(frames):
-            f(rgb)
+        for k in range(frames):
+            vis.process(stream[k % len(stream)], method)
         return frames / (time.perf_counter() - t)
 
-    fps = {"colour": rate(colour_frame), "intrinsic": rate(intrinsic_frame)}
+    fps = {"colour": rate("colour"), "intrinsic": rate("intrinsic")}
 
-    # stages of the intrinsic pipeline (Alg. 4.3) and of the path/steering, each timed alone
+    # each stage of Vision.process alone (Alg. 4.3, §4.3.1, Alg. 4.4, Eq. 4.17)
+    vis = Vision(vs, s.quality, theta_deg=theta)
+    det = vis.detector()
+    p = det.params
     stages: dict[str, float] = {}
-
     repeats = max(20, frames // 3)
 
     def stage(name, f, n=repeats):
@@ -218,23 +214,27 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
     inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
+    stage("equalise_for_viewers", lambda: equalise(inv))
     if p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
         binary = stage("threshold", lambda: threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside))
     else:
-        eq = stage("scale_equalise", lambda: equalise(inv))
+        eq = equalise(inv)
         binary = stage("threshold", lambda: threshold_fixed(eq, p.tau, p.invert))
     roi = bottom_centre(binary.shape, p.roi_width, p.roi_height) if p.connected_to_roi else None
     mask = stage("open_contours", lambda: clean(binary, det._kernel, roi))
-    path = stage("path", lambda: find_path(mask, vs.eps_max_px, vs.delta_max_rows, vs.w_min_px, vs.search_mode))
+    path = stage("path", lambda: vis.path(mask))
     stage("steering", lambda: steering(path, vs.c_omega_rad_s, vs.c_v_m_s))
+    learn = lambda: learn_bottom_centre(rgb, vs.colour_threshold, vs.roi_width_frac, vs.roi_height_frac)  # noqa: E731
+    table = stage("colour_learn", learn, n=max(3, repeats // 10))
     stage("colour_lookup", lambda: colour_mask(rgb, table))
-    stage("quality", lambda: vis.quality_model.quality(rgb))
+    stage("quality", lambda: vis.quality_model.quality_or_zero(rgb))
     return {
         "width": width,
         "height": height,
         "frames": frames,
         "threads": cv2.getNumThreads(),
         "fps": {k: round(v, 1) for k, v in fps.items()},
+        "colour_refresh_frames": vs.colour_refresh_frames,
         "stages_ms": {k: round(v, 4) for k, v in stages.items()},
         "calibrate_ms": round(calibrate_ms, 1),
         "theta_deg": theta,
