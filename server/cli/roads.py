@@ -113,7 +113,7 @@ def run_roads(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     wall = time.perf_counter() - wall0
-    by_key = {}
+    by_key: dict[tuple, dict] = {}
     for r in read_rows(args.out):  # the first row of each requested run
         by_key.setdefault(row_key(r), r)
     rows = [by_key[s.key] for s in specs if s.key in by_key]

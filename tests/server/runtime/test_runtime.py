@@ -126,3 +126,17 @@ def test_place_and_push_are_no_bad_image(rt_camera):
     rt.push(20.0)
     run(rt, 1.0)
     assert not _quality_switches(rt), list(rt.events)
+
+
+def test_visual_speed_is_c_v_times_path_length_only_with_forward_speed_path(rt):
+    rt.controller = "visual"
+    default = rt.settings.gait.default_speed_m_s
+    rt.visual_omegas, rt.visual_speeds = [0.1, 0.3], [0.02, 0.04]
+    assert rt._command_for_next_cycle() == pytest.approx((default, 0.2))  # hexroad: constant speed
+    rt.settings.vision.forward_speed = "path"
+    rt.visual_omegas, rt.visual_speeds = [0.1, 0.3], [0.02, 0.04]
+    assert rt._command_for_next_cycle() == pytest.approx((0.03, 0.2))  # Alg. 4.4: the frames' mean v
+    rt.visual_omegas, rt.visual_speeds = [0.0], [0.0]
+    assert rt._command_for_next_cycle() == (0.0, 0.0)  # no path: stop
+    rt.controller = "tactile"
+    assert rt._command_for_next_cycle()[0] == default  # touch walks at the constant speed (§4.2.2)
