@@ -101,7 +101,9 @@ def run_roads(args: argparse.Namespace) -> int:
         scenarios, controllers, parse_seeds(args.seeds), Settings.load(args.config), parse_grid(args.grid), args.seconds
     )
     wall0 = time.perf_counter()
-    bar = tqdm(total=len(specs), unit="run", file=sys.stderr, desc="bench roads")
+    done_before = {row_key(r) for r in read_rows(args.out)}
+    initial = sum(s.key in done_before for s in specs)
+    bar = tqdm(total=len(specs), initial=initial, unit="run", file=sys.stderr, desc="bench roads")
     ran, skipped = 0, 0
 
     def done(row: dict) -> None:

@@ -24,6 +24,7 @@ from typing import Any
 from server.config.settings import Settings
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
+WAIT_S = 0.5  # the driver's longest wait for a finished run before it looks for Ctrl-C again [s]
 
 
 @dataclass(frozen=True)
@@ -237,15 +238,17 @@ def run_all(
         for spec in itertools.islice(queue, cap):
             pending.append(task.remote(spec, commit))
         while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            row = ray.get(ready[0])
-            append_row(out, row)
-            ran += 1
-            if on_done is not None:
-                on_done(row)
-            nxt = next(queue, None)
-            if nxt is not None:
-                pending.append(task.remote(nxt, commit))
+            # a timeout, so that Ctrl-C is seen at once (a blocking wait defers it to the next finished run)
+            ready, pending = ray.wait(pending, num_returns=1, timeout=WAIT_S)
+            for ref in ready:
+                row = ray.get(ref)
+                append_row(out, row)
+                ran += 1
+                if on_done is not None:
+                    on_done(row)
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending.append(task.remote(nxt, commit))
     finally:
         for ref in pending:
             ray.cancel(ref, force=True)
