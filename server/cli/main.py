@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "server.cli.terrain",
     "server.cli.terrain_model",
     "server.cli.sim",
+    "server.cli.roads",
     "server.cli.servo",
     "server.cli.vision",
     "server.cli.serve",
