@@ -1,0 +1,54 @@
+"""bench terrain-model: the recipe's sessions on Ray equal `terrain collect`'s, a rerun skips them."""
+
+from pathlib import Path
+
+import pytest
+
+from server.config.settings import Settings
+from server.terrain.rebuild import (
+    RECIPE,
+    WORLDS,
+    Session,
+    collect_all,
+    collect_session,
+    missing,
+    sessions,
+    write_atomically,
+)
+
+pytestmark = pytest.mark.xdist_group("ray")  # one local Ray at a time
+
+
+def test_the_recipe_is_the_shipped_models_1000_cycles_over_every_shipped_world():
+    from server.robot.sim.world import WORLDS_DIR
+
+    assert sum(n for _, n in RECIPE) * len(WORLDS) == 1000
+    assert set(WORLDS) == {p.stem for p in WORLDS_DIR.glob("*.toml")}
+    assert len({s.name for s in sessions()}) == len(WORLDS) * len(RECIPE)
+
+
+def test_a_session_collected_on_ray_equals_the_same_session_collected_here_and_is_not_collected_again(
+    tmp_path: Path,
+):
+    todo = [Session("park-straight", 1, 6)]
+    assert missing(todo, tmp_path) == todo
+    seen: list[str] = []
+    collect_all(todo, tmp_path, Settings(), workers=1, on_done=lambda name, stats: seen.append(name))
+    assert seen == ["park-straight-seed1"] and missing(todo, tmp_path) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["park-straight-seed1.jsonl"]  # no temp file left
+    _, blob, stats = collect_session(todo[0], Settings().model_dump(mode="json"))
+    assert (tmp_path / "park-straight-seed1.jsonl").read_bytes() == blob  # deterministic by seed
+    assert sum(stats["kept"].values()) == 6
+
+
+def test_an_interrupted_write_leaves_the_old_file_and_no_temp_file(tmp_path: Path, monkeypatch):
+    target = tmp_path / "s.jsonl"
+    write_atomically(target, b"old\n")
+
+    def killed(fd: int) -> None:
+        raise KeyboardInterrupt  # Ctrl-C between the write and the rename
+
+    monkeypatch.setattr("server.terrain.rebuild.os.fsync", killed)
+    with pytest.raises(KeyboardInterrupt):
+        write_atomically(target, b"new\n")
+    assert target.read_bytes() == b"old\n" and [p.name for p in tmp_path.iterdir()] == ["s.jsonl"]
