@@ -16,7 +16,9 @@ import sys
 COMMAND_MODULES = [
     "server.cli.config",
     "server.cli.terrain",
+    "server.cli.terrain_model",
     "server.cli.sim",
+    "server.cli.roads",
     "server.cli.servo",
     "server.cli.vision",
     "server.cli.serve",
