@@ -297,7 +297,7 @@ class Loops:
     async def _vision_tick(self, t: float) -> None:
         frame = await self.call(self.backend.grab_frame, t)
         if frame is not None and (self.delivered is None or frame.index != self.delivered[0]):
-            self.delivered = (frame.index, t)  # on the runtime's clock: the sim's restarts on place/push
+            self.delivered = (frame.index, t)  # on the runtime's clock, not the camera's
         if self.delivered is None:
             return
         if frame is None or t - self.delivered[1] > self.settings.camera.timeout_s:  # stopped delivering

@@ -112,7 +112,8 @@ class SimBackend:
             raise ValueError(f"x, y: ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
 
     def place(self, x: float, y: float, heading_deg: float) -> None:
-        self.sim.place(x, y, heading_deg)
+        """Put the robot there, standing; the physics clock goes on (the runtime's loops step it to their time)."""
+        self.sim.place(x, y, heading_deg, keep_time=True)
 
     def push(self, yaw_deg: float) -> None:
         self.sim.push(yaw_deg)

@@ -129,8 +129,9 @@ class SimRobot:
     ) -> None:
         """Put the robot standing at (x, y) with a heading, at rest (for tests and the wizard).
 
-        The physics clock restarts at 0 unless ``keep_time`` (a runtime in lockstep steps the physics
-        up to its own time: after a placement at 0 it replays that time standing)."""
+        The physics clock restarts at 0 unless ``keep_time``. A running runtime (live or in lockstep)
+        steps the physics up to its own time, so it must keep time: after a placement at 0 it would
+        replay all that time standing, in one blocking call (issue 17: a frozen service)."""
         if not self.world.contains(x, y, inset=0.3):
             raise ValueError(f"pose ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
 
@@ -155,12 +156,13 @@ class SimRobot:
         mujoco.mj_forward(self.model, d)
 
     def push(self, yaw_deg: float) -> None:
-        """Turn the robot about its vertical axis by yaw_deg, as by hand (the seed's §5.4 pushes)."""
+        """Turn the robot about its vertical axis by yaw_deg, as by hand (the seed's §5.4 pushes);
+        the physics clock goes on."""
         x, y, heading = self.pose()
         d = self.data
         q = d.qpos[self._qadr].copy()
         z = d.qpos[2]
-        self.place(x, y, np.rad2deg(heading) + yaw_deg)
+        self.place(x, y, np.rad2deg(heading) + yaw_deg, keep_time=True)
         d.qpos[2] = z
         d.qpos[self._qadr] = q
         self.goal_rad[:] = q

@@ -121,7 +121,7 @@ def test_place_and_push_are_no_bad_image(rt_camera):
     rt = rt_camera
     rt.start()
     run(rt, 2.0)
-    rt.place(0.5, 0.0, 0.0)  # the simulator's clock restarts: its frames' times fall behind
+    rt.place(0.5, 0.0, 0.0)  # the simulator's clock goes on (it restarted once: frames fell behind)
     run(rt, 1.0)
     rt.push(20.0)
     run(rt, 1.0)
