@@ -97,14 +97,19 @@ class FusionParams:
         0.5, "Image quality above which vision may steer again, with terrain On [-] (§4.4.1, 4.4.3)", ge=0, le=1
     )
     variance_threshold: float = param(
-        0.3, "σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)", ge=0
+        0.3, "σ²_TC of w_i s_i must be below this for the terrain criterion [-] (Eq. 4.18)", ge=0, le=100
     )
-    changes_threshold: int = param(4, "Terrain changes n_CH in the history must be below this [changes] (§4.4.2)", ge=1)
+    changes_threshold: int = param(
+        4, "Terrain changes n_CH in the history must be below this [changes] (§4.4.2)", ge=1, le=1000
+    )
     action_threshold: float = param(
-        0.15, "Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)", ge=0
+        0.15, "Tactile action |θ̇| must reach this for the terrain criterion [-] (Eq. 4.3, §4.4.2)", ge=0, le=10
     )
     confirm_cycles: int = param(
-        2, "Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)", ge=1
+        2,
+        "Newest predictions in a row that must be not On; 1 = the seed's criteria alone [cycles] (§5.4)",
+        ge=1,
+        le=100,
     )
 
     def __post_init__(self) -> None:

@@ -1,7 +1,8 @@
 """Declaring a control parameter once: its default, its meaning and unit, and its physical bounds.
 
 A parameter is a field of a frozen dataclass (``GaitParams``, ``TactileParams``, ``FusionParams``)
-declared with :func:`param`; the bounds and description live in the field's metadata, from which
+declared with :func:`param`; the bounds (an upper one always: every parameter can be changed at
+run time) and description live in the field's metadata, from which
 server.config.settings builds its validated settings sections (``hexroad config table``). Fields
 declared without :func:`param` are the object's own and are not settings. Pure stdlib: control
 depends neither on server nor on pydantic.
@@ -23,7 +24,10 @@ def param(
     le: float | None = None,
 ) -> Any:
     """A dataclass field with ``default``, its ``description`` ("meaning [unit] (equation)") and the
-    bounds it must keep: > gt, >= ge, < lt, <= le (None = no bound)."""
+    physical bounds it must keep: > gt, >= ge, < lt, <= le (None = no bound). Every parameter can be
+    set at run time (``PATCH /api/params``), so an upper bound (le or lt) is required: TypeError."""
+    if le is None and lt is None:
+        raise TypeError(f"param {description!r}: needs an upper bound (le or lt)")
     bounds = {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}
     return dataclasses.field(default=default, metadata={"description": description, "bounds": bounds})
 

@@ -55,17 +55,23 @@ from perception.terrain.classes import TerrainClass
 class TactileParams:
     """The control law's constants with their §5.2.1 defaults, units and bounds (settings section ``tactile``)."""
 
-    history: int = param(10, "History length N [samples] (Eq. 4.3)", ge=1)
-    eta: float = param(2.0, "Ageing factor η [-] (Eq. 4.3)", gt=0)
+    history: int = param(10, "History length N [samples] (Eq. 4.3)", ge=1, le=1000)
+    eta: float = param(2.0, "Ageing factor η [-] (Eq. 4.3)", gt=0, le=100)
     kp: float = param(
-        0.5, "Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)"
+        0.5,
+        "Proportional gain k_p [-] (Eq. 4.3); θ̇ is a fraction of the gait's full turn rate (control/tactile.py)",
+        ge=0,
+        le=10,
     )
-    w_off: float = param(1.0, "Off-road weight W_off [-] (Eq. 4.4, 4.6)", ge=0)
-    w_b: float = param(0.5, "Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)", ge=0)
-    n_off: int = param(5, "Off-road count N_off [samples] (Eq. 4.6)", ge=0)
-    n_b: int = param(4, "Border count N_b [samples] (Eq. 4.6)", ge=0)
+    w_off: float = param(1.0, "Off-road weight W_off [-] (Eq. 4.4, 4.6)", ge=0, le=100)
+    w_b: float = param(0.5, "Border weight W_b [-] (Eq. 4.4, 4.6; 0 <= W_b <= W_off, Eq. 4.5)", ge=0, le=100)
+    n_off: int = param(5, "Off-road count N_off [samples] (Eq. 4.6)", ge=0, le=1000)
+    n_b: int = param(4, "Border count N_b [samples] (Eq. 4.6)", ge=0, le=1000)
     turn_threshold_rad_s: float = param(
-        0.04, "Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)", ge=0
+        0.04,
+        "Turn rate above which turning steps alternate with straight, classified ones [rad/s] (§4.2.3)",
+        ge=0,
+        le=10,
     )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 

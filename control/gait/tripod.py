@@ -52,26 +52,36 @@ PHANTOMX = LegGeometry()
 class GaitParams:
     """The gait's tunables with their defaults, units and bounds (server.config GaitSettings is built from them)."""
 
-    body_height_m: float = param(0.09, "Body height h above the foothold plane [m] (Eq. 2.28)", gt=0)
-    stance_radius_m: float = param(0.15, "Horizontal distance of a neutral foothold from its coxa pivot [m]", gt=0)
-    lift_height_m: float = param(0.04, "Swing-leg lift above its foothold [m] (phase UP)", gt=0)
-    max_step_m: float = param(
-        0.04, "Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)", gt=0
+    body_height_m: float = param(0.09, "Body height h above the foothold plane [m] (Eq. 2.28)", gt=0, le=0.18)
+    stance_radius_m: float = param(
+        0.15, "Horizontal distance of a neutral foothold from its coxa pivot [m]", gt=0, le=0.25
     )
-    max_turn_deg: float = param(12.0, "Largest body yaw per half cycle [deg]", gt=0)
-    levelling_s: float = param(0.30, "Duration of body levelling and advance [s] (phase BL)", gt=0)
-    lift_s: float = param(0.12, "Duration of the leg lift [s] (phase UP)", gt=0)
-    forward_s: float = param(0.20, "Duration of the forward swing [s] (phase F)", gt=0)
-    down_speed_m_s: float = param(0.06, "Speed of laying a leg down until contact [m/s] (phase D)", gt=0)
-    max_down_m: float = param(0.06, "Deepest a leg reaches below its nominal foothold [m] (phase D)", gt=0)
-    e_threshold_scale: float = param(1.0, "Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)", gt=0)
+    lift_height_m: float = param(0.04, "Swing-leg lift above its foothold [m] (phase UP)", gt=0, le=0.1)
+    max_step_m: float = param(
+        0.04,
+        "Largest commanded step per half cycle [m]; in steady state the body advances 4/3 of it (tripod.py)",
+        gt=0,
+        le=0.1,
+    )
+    max_turn_deg: float = param(12.0, "Largest body yaw per half cycle [deg]", gt=0, le=45)
+    levelling_s: float = param(0.30, "Duration of body levelling and advance [s] (phase BL)", ge=0.02, le=10)
+    lift_s: float = param(0.12, "Duration of the leg lift [s] (phase UP)", ge=0.05, le=10)
+    forward_s: float = param(0.20, "Duration of the forward swing [s] (phase F)", ge=0.05, le=10)
+    down_speed_m_s: float = param(0.06, "Speed of laying a leg down until contact [m/s] (phase D)", gt=0, le=1)
+    max_down_m: float = param(0.06, "Deepest a leg reaches below its nominal foothold [m] (phase D)", gt=0, le=0.15)
+    e_threshold_scale: float = param(
+        1.0, "Factor on the standing femur error giving e_threshold [-] (Eq. 2.19)", gt=0, le=100
+    )
     e_threshold_ticks: float | None = param(
-        None, "Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)"
+        None,
+        "Fixed contact threshold on the femur position error [ticks]; None = calibrate by standing (Eq. 2.19)",
+        gt=0,
+        le=1023,
     )
     tick_hz: float = param(
-        50.0, "Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)", gt=0
+        50.0, "Gait control and servo-sample rate [Hz]: the bus rate (seed: ~20 Hz; the sim runs at any)", gt=0, le=500
     )
-    stand_s: float = param(1.5, "Standing time before walking, for e_threshold calibration [s]", ge=0)
+    stand_s: float = param(1.5, "Standing time before walking, for e_threshold calibration [s]", ge=0, le=60)
 
     @property
     def half_cycle_s(self) -> float:

@@ -13,11 +13,10 @@ Sources, highest priority first: keyword arguments, environment variables
 
 from __future__ import annotations
 
-import math
 import os
 import tomllib
 from pathlib import Path
-from typing import Any, TypeVar, get_type_hints
+from typing import Annotated, Any, TypeVar, get_type_hints
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator
 from pydantic_settings import (
@@ -34,7 +33,7 @@ from control.tactile import TactileParams
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 P = TypeVar("P")
@@ -59,27 +58,31 @@ def _params(params_cls: type[P], section: BaseModel) -> P:
 class ServoSettings(_Section):
     """AX-12A servo model (anchors.md §3.2); used by the simulator and the hardware driver."""
 
-    stall_torque_nm: float = Field(1.5, gt=0, description="Stall torque at 12 V [N·m] (AX-12A e-manual)")
-    no_load_speed_rpm: float = Field(59.0, gt=0, description="No-load speed at 12 V [rpm] (AX-12A e-manual)")
-    ticks: int = Field(1024, description="Position resolution over the range [ticks] (10 bit)")
-    range_deg: float = Field(300.0, description="Position range [deg] (0.29 deg/tick)")
-    center_tick: int = Field(512, description="Tick of the joint's neutral angle [ticks]")
+    stall_torque_nm: float = Field(1.5, gt=0, le=10, description="Stall torque at 12 V [N·m] (AX-12A e-manual)")
+    no_load_speed_rpm: float = Field(59.0, gt=0, le=1000, description="No-load speed at 12 V [rpm] (AX-12A e-manual)")
+    ticks: int = Field(1024, ge=256, le=4096, description="Position resolution over the range [ticks] (10 bit)")
+    range_deg: float = Field(300.0, gt=0, le=360, description="Position range [deg] (0.29 deg/tick)")
+    center_tick: int = Field(512, ge=0, le=4095, description="Tick of the joint's neutral angle [ticks]")
     compliance_slope_ticks: float = Field(
         32.0,
         gt=0,
+        le=254,
         description="Error at which the servo's P controller gives full torque [ticks] (compliance slope, addr 28/29)",
     )
     compliance_margin_ticks: float = Field(
-        1.0, ge=0, description="Dead band around the goal with no torque [ticks] (compliance margin, addr 26/27)"
+        1.0,
+        ge=0,
+        le=255,
+        description="Dead band around the goal with no torque [ticks] (compliance margin, addr 26/27)",
     )
     punch_fraction: float = Field(
         0.02, ge=0, le=1, description="Minimum torque outside the margin, fraction of stall [-] (punch, addr 48)"
     )
-    damping_nm_s: float = Field(0.02, ge=0, description="Viscous friction of the gearbox [N·m·s/rad] (sim)")
+    damping_nm_s: float = Field(0.02, ge=0, le=10, description="Viscous friction of the gearbox [N·m·s/rad] (sim)")
     armature_kgm2: float = Field(
-        0.0012, ge=0, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)"
+        0.0012, ge=0, le=1, description="Reflected rotor inertia through the 254:1 gear [kg·m²] (sim)"
     )
-    frictionloss_nm: float = Field(0.03, ge=0, description="Dry friction of the gearbox [N·m] (sim)")
+    frictionloss_nm: float = Field(0.03, ge=0, le=10, description="Dry friction of the gearbox [N·m] (sim)")
 
 
 class GaitSettings(_params_section(GaitParams)):  # type: ignore[misc]  # built by create_model: mypy cannot follow
@@ -89,6 +92,7 @@ class GaitSettings(_params_section(GaitParams)):  # type: ignore[misc]  # built 
     default_speed_m_s: float = Field(
         0.03,
         ge=0,
+        le=0.5,
         description=(
             "Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
         ),
@@ -102,14 +106,17 @@ class GaitSettings(_params_section(GaitParams)):  # type: ignore[misc]  # built 
 class SimSettings(_Section):
     """MuJoCo simulation of the robot and its world."""
 
-    timestep_s: float = Field(0.002, gt=0, description="Physics time step [s]")
-    seed: int = Field(0, description="Seed of every random draw in the simulator (terrain bumps, noise)")
-    hfield_cell_m: float = Field(0.02, gt=0, description="Terrain height-field resolution [m]")
-    position_noise_ticks: float = Field(0.3, ge=0, description="Std of the present-position read noise [ticks]")
-    shadow_size: int = Field(1024, ge=0, description="MuJoCo shadow map size [px]; 0 turns shadows off")
+    timestep_s: float = Field(0.002, gt=0, le=0.01, description="Physics time step [s]")
+    seed: int = Field(
+        0, ge=0, le=2**32 - 1, description="Seed of every random draw in the simulator (terrain bumps, noise)"
+    )
+    hfield_cell_m: float = Field(0.02, gt=0, le=1, description="Terrain height-field resolution [m]")
+    position_noise_ticks: float = Field(0.3, ge=0, le=100, description="Std of the present-position read noise [ticks]")
+    shadow_size: int = Field(1024, ge=0, le=8192, description="MuJoCo shadow map size [px]; 0 turns shadows off")
     visual_cell_m: float = Field(
         0.24,
         gt=0,
+        le=2,
         description=(
             "Cell of the rendered ground height field [m] (colours stay at hfield_cell_m; 0.12 doubles a frame's cost)"
         ),
@@ -119,30 +126,43 @@ class SimSettings(_Section):
 class CameraSettings(_Section):
     """Front camera (sim and USB)."""
 
-    width: int = Field(320, gt=0, description="Image width [px]")
-    height: int = Field(240, gt=0, description="Image height [px]")
-    fps: float = Field(10.0, gt=0, description="Frame rate [Hz]")
+    width: int = Field(320, gt=0, le=4096, description="Image width [px]")
+    height: int = Field(240, gt=0, le=4096, description="Image height [px]")
+    fps: float = Field(10.0, gt=0, le=120, description="Frame rate [Hz]")
     fovy_deg: float = Field(60.0, gt=0, lt=180, description="Vertical field of view [deg]")
     pitch_deg: float = Field(
         15.0,
+        ge=-90,
+        le=90,
         description="Downward tilt of the optical axis [deg]; the path search (bottom half) then sees 0.35-1.6 m ahead",
     )
-    mast_m: float = Field(0.2, ge=0, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)")
-    timeout_s: float = Field(0.5, gt=0, description="A frame older than this counts as no frame: image quality 0 [s]")
+    mast_m: float = Field(
+        0.2, ge=0, le=2, description="Height of the camera above the body's mid-plane [m] (sim; on a mast)"
+    )
+    timeout_s: float = Field(
+        0.5, gt=0, le=60, description="A frame older than this counts as no frame: image quality 0 [s]"
+    )
+
+
+#: Largest numeric SVM gamma: the RBF kernel of 240 standardised features is ~0 off the diagonal long before.
+SVM_GAMMA_MAX = 1000.0
 
 
 class TerrainSettings(_Section):
     """Gait-phase terrain features and SVM (§2.2.3, §4.2.1)."""
 
-    resample_hz: float = Field(100.0, gt=0, description="Resampling rate of the position errors [Hz] (§2.2.3)")
-    cycles_per_prediction: int = Field(3, ge=1, description="Gait cycles combined for one prediction (§4.2.2)")
-    svm_c: float = Field(10.0, gt=0, description="SVM regularisation C [-]")
+    resample_hz: float = Field(
+        100.0, gt=0, le=10_000, description="Resampling rate of the position errors [Hz] (§2.2.3)"
+    )
+    cycles_per_prediction: int = Field(3, ge=1, le=100, description="Gait cycles combined for one prediction (§4.2.2)")
+    svm_c: float = Field(10.0, gt=0, le=1e6, description="SVM regularisation C [-]")
     svm_gamma: str | float = Field(
         "scale",
         description=(
             "SVM RBF kernel gamma [-]: scale = 1/240 on the standardised features, or a number; a session's "
             "few cycles generalise better with ~1e-3 (docs/learning.md)"
         ),
+        json_schema_extra={"bounds": "(0, 1000] or scale, auto"},
     )
 
     @field_validator("svm_gamma", mode="before")
@@ -154,8 +174,8 @@ class TerrainSettings(_Section):
             g = float(v)
         except (TypeError, ValueError):
             g = float("nan")
-        if not (g > 0 and math.isfinite(g)):
-            raise ValueError(f"must be 'scale', 'auto' or a number > 0, got {v!r}")
+        if not 0 < g <= SVM_GAMMA_MAX:
+            raise ValueError(f"must be 'scale', 'auto' or a number in (0, {SVM_GAMMA_MAX:g}], got {v!r}")
         return g
 
 
@@ -181,9 +201,9 @@ class VisionSettings(_Section):
         le=180,
         description="Invariant angle θ [deg] (Eq. 4.11); None = calibrate by minimum entropy (Alg. 4.2)",
     )
-    blur_sigma_px: float = Field(1.0, ge=0, description="Gaussian blur σ_GB [px] (Alg. 4.3 line 2); 0 = no blur")
+    blur_sigma_px: float = Field(1.0, ge=0, le=50, description="Gaussian blur σ_GB [px] (Alg. 4.3 line 2); 0 = no blur")
     blur_ksize_px: int = Field(
-        5, ge=0, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)"
+        5, ge=0, le=101, description="Gaussian blur kernel size [px], odd; 0 = from σ_GB (Alg. 4.3 line 2)"
     )
     threshold: str = Field(
         "roi",
@@ -214,7 +234,9 @@ class VisionSettings(_Section):
             "at most p of the road lies outside [-]"
         ),
     )
-    open_px: int = Field(5, ge=0, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none")
+    open_px: int = Field(
+        5, ge=0, le=101, description="Morphological opening kernel size [px] (Alg. 4.3 line 6); 0 = none"
+    )
     connected_to_roi: bool = Field(
         True,
         description=(
@@ -222,14 +244,22 @@ class VisionSettings(_Section):
         ),
     )
     colour_threshold: float = Field(
-        12.0, gt=0, description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)"
+        12.0,
+        gt=0,
+        le=500,
+        description="Colour distance ΔE* below which a colour is road [HSV units, H 0..180] (Eq. 4.9)",
     )
     colour_refresh_frames: int = Field(
-        10, ge=1, description="Autonomous colour learning: reset and relearn every N frames [frames] (§4.3.1)"
+        10,
+        ge=1,
+        le=10_000,
+        description="Autonomous colour learning: reset and relearn every N frames [frames] (§4.3.1)",
     )
-    eps_max_px: int = Field(5, ge=1, description="Largest noise gap inside a row ε_max [px] (Alg. 4.4)")
-    delta_max_rows: int = Field(5, ge=1, description="Rows without a path that end the search δ_max [rows] (Alg. 4.4)")
-    w_min_px: int = Field(20, ge=0, description="Narrowest traversable path w_min [px] (Alg. 4.4)")
+    eps_max_px: int = Field(5, ge=1, le=4096, description="Largest noise gap inside a row ε_max [px] (Alg. 4.4)")
+    delta_max_rows: int = Field(
+        5, ge=1, le=4096, description="Rows without a path that end the search δ_max [rows] (Alg. 4.4)"
+    )
+    w_min_px: int = Field(20, ge=0, le=4096, description="Narrowest traversable path w_min [px] (Alg. 4.4)")
     search_mode: str = Field(
         "road",
         pattern="^(road|off_road|left_border|right_border)$",
@@ -237,6 +267,8 @@ class VisionSettings(_Section):
     )
     c_omega_rad_s: float = Field(
         0.5,
+        ge=-10,
+        le=10,
         description=(
             "Steering gain c_ω: turn rate for a path at the image edge [rad/s] (Alg. 4.4 line 50, normalised offset)"
         ),
@@ -244,6 +276,7 @@ class VisionSettings(_Section):
     c_v_m_s: float = Field(
         0.045,
         ge=0,
+        le=1,
         description=(
             "Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
         ),
@@ -263,6 +296,7 @@ class QualitySettings(_Section):
     min_sigma: float = Field(
         1.0,
         gt=0,
+        le=255,
         description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)",
     )
 
@@ -281,6 +315,7 @@ class LearningSettings(_Section):
     cycles_per_terrain: int = Field(
         30,
         ge=5,
+        le=10_000,
         description=(
             "Straight gait cycles recorded per terrain and round "
             '(§4.4.4: "the specified number of steps"); >= 5 to train'
@@ -300,8 +335,8 @@ class BusSettings(_Section):
     """Dynamixel AX-12A bus on Protocol 1.0 (the real robot)."""
 
     port: str | None = Field(None, description="Serial device of the servo bus; None = the simulator")
-    baud: int = Field(1_000_000, gt=0, description="Bus baud rate [bit/s]")
-    servo_ids: tuple[int, ...] = Field(
+    baud: int = Field(1_000_000, gt=0, le=4_500_000, description="Bus baud rate [bit/s] (AX-12A: 7,843 to 1,000,000)")
+    servo_ids: tuple[Annotated[int, Field(ge=0, le=253)], ...] = Field(
         (1, 3, 5, 13, 15, 17, 7, 9, 11, 2, 4, 6, 14, 16, 18, 8, 10, 12),
         min_length=18,
         max_length=18,
@@ -313,6 +348,7 @@ class BusSettings(_Section):
     timeout_s: float = Field(
         0.006,
         gt=0,
+        le=1,
         description="Wait for a status packet beyond its wire time [s] (a missing servo costs this x (1 + retries))",
     )
     retries: int = Field(2, ge=0, le=10, description="Repeats of a read after no answer or a corrupt status packet [-]")
@@ -331,18 +367,22 @@ class BusSettings(_Section):
     latency_timer_ms: int = Field(
         1,
         ge=0,
+        le=255,
         description=(
             "FTDI latency timer expected in /sys/bus/usb-serial/devices/<tty>/latency_timer [ms]; more is warned about"
         ),
     )
     status_every: int = Field(
-        10, ge=1, description="Every n-th read also reads voltage and temperature of one servo, round robin [reads]"
+        10,
+        ge=1,
+        le=1000,
+        description="Every n-th read also reads voltage and temperature of one servo, round robin [reads]",
     )
     fault_after_misses: int = Field(
-        2, ge=1, description="Unanswered reads in a row (each after its retries) before a servo is faulted [-]"
+        2, ge=1, le=100, description="Unanswered reads in a row (each after its retries) before a servo is faulted [-]"
     )
     probe_interval_s: float = Field(
-        1.0, gt=0, description="A faulted, silent servo is asked again only this often, without retries [s]"
+        1.0, gt=0, le=60, description="A faulted, silent servo is asked again only this often, without retries [s]"
     )
     torque_off_legs: int = Field(
         2,
@@ -350,13 +390,13 @@ class BusSettings(_Section):
         le=6,
         description="Legs with a faulted servo at which the safe action is torque off instead of stand [legs]",
     )
-    neutral_ticks: tuple[int, ...] = Field(
+    neutral_ticks: tuple[Annotated[int, Field(ge=0, le=1023)], ...] = Field(
         (512,) * 18,
         min_length=18,
         max_length=18,
         description="Raw servo tick at each joint's neutral angle, gait joint order [ticks] (hexroad servo calibrate)",
     )
-    direction: tuple[int, ...] = Field(
+    direction: tuple[Annotated[int, Field(ge=-1, le=1)], ...] = Field(
         (1,) * 18,
         min_length=18,
         max_length=18,
@@ -375,7 +415,10 @@ class ServiceSettings(_Section):
     rerun_port: int = Field(9876, ge=0, le=65534, description="rerun gRPC port (web viewer on rerun_port + 1)")
     world: str = Field("park-curved", description="World the simulated robot starts in")
     deadman_s: float = Field(
-        0.5, gt=0, description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]"
+        0.5,
+        gt=0,
+        le=10,
+        description="Teleop deadman: speed and turn rate fall back to 0 this long after the last command [s]",
     )
     status_hz: float = Field(
         10.0, gt=0, le=100, description="Rate of the status stream (WebSocket /api/stream, SSE /api/events) [Hz]"
@@ -387,7 +430,7 @@ class ServiceSettings(_Section):
         10.0, gt=0, le=30, description="Largest rate of camera images sent to the dashboard [Hz]"
     )
     dashboard_plot_hz: float = Field(2.0, gt=0, le=30, description="Rate of the dashboard's time-series plots [Hz]")
-    plot_window_s: float = Field(60.0, gt=0, description="Time span of the dashboard's time-series plots [s]")
+    plot_window_s: float = Field(60.0, gt=0, le=3600, description="Time span of the dashboard's time-series plots [s]")
     jpeg_quality: int = Field(75, ge=10, le=100, description="JPEG quality of camera images sent to viewers [-]")
     rerun_image_hz: float = Field(
         5.0, gt=0, le=10, description="Largest rate of images logged to rerun [Hz] (capped at 10)"
@@ -399,7 +442,10 @@ class ServiceSettings(_Section):
         description="Buffer the rerun gRPC server keeps for late viewers (oldest dropped first)",
     )
     upload_max_bytes: int = Field(
-        50_000_000, gt=0, description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]"
+        50_000_000,
+        gt=0,
+        le=1_000_000_000,
+        description="Largest terrain-model upload accepted by POST /api/terrain-model [bytes]",
     )
 
 

@@ -4,13 +4,15 @@ import dataclasses
 import subprocess
 import sys
 
+import pytest
+
 from control.params import param, parameters
 
 
 @dataclasses.dataclass(frozen=True)
 class _Example:
     a: float = param(1.0, "A length [m]", gt=0, le=2)
-    b: int = param(3, "A count [-]")
+    b: int = param(3, "A count [-]", lt=10)
     own: int = 7  # not a parameter
 
 
@@ -18,8 +20,14 @@ def test_param_keeps_default_description_and_only_the_given_bounds():
     fa, fb = parameters(_Example)
     assert (fa.name, fa.default, fa.metadata["description"]) == ("a", 1.0, "A length [m]")
     assert fa.metadata["bounds"] == {"gt": 0, "le": 2}
-    assert (fb.name, fb.metadata["bounds"]) == ("b", {})
+    assert (fb.name, fb.metadata["bounds"]) == ("b", {"lt": 10})
     assert _Example() == _Example(1.0, 3, 7)
+
+
+def test_a_parameter_without_an_upper_bound_is_refused():
+    """Every parameter can be set at run time: one without an upper bound once let ``tactile.kp = 1e300`` in."""
+    with pytest.raises(TypeError, match="upper bound"):
+        param(0.5, "A gain [-]", ge=0)
 
 
 def test_control_imports_neither_server_nor_pydantic():

@@ -49,7 +49,7 @@ def test_svm_gamma_is_scale_auto_or_a_positive_number(tmp_path, monkeypatch):
         ("[tactile\n", "malformed TOML"),
         ("[nope]\na = 1\n", "nope"),
         ("[terrain]\nsvm_gamma = 'wide'\n", "terrain.svm_gamma"),
-        ("[terrain]\nsvm_gamma = -0.1\n", "a number > 0"),
+        ("[terrain]\nsvm_gamma = -0.1\n", "a number in (0, 1000]"),
     ],
 )
 def test_bad_settings_files_name_file_and_field(tmp_path, body, needle):
@@ -95,7 +95,8 @@ def test_sections_are_controls_parameter_dataclasses(section, params_cls):
     for f in parameters(params_cls):
         sf = type(s).model_fields[f.name]
         assert sf.default == f.default and sf.description == f.metadata["description"]
-        bounds = {k: props[f.name][v] for k, v in _SCHEMA_BOUNDS.items() if v in props[f.name]}
+        schema = next(s for s in props[f.name].get("anyOf", [props[f.name]]) if s.get("type") != "null")  # Optional
+        bounds = {k: schema[v] for k, v in _SCHEMA_BOUNDS.items() if v in schema}
         assert bounds == f.metadata["bounds"], f"{section}.{f.name}"
     extra = set(type(s).model_fields) - set(names)
     assert extra == ({"default_speed_m_s"} if section == "gait" else set())
