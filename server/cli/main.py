@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "server.cli.servo",
     "server.cli.vision",
     "server.cli.serve",
+    "server.cli.client",
 ]
 
 
