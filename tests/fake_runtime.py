@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,12 @@ class FakeRuntime:
     def load_terrain_model(self, path) -> None:
         from perception.terrain.classifier import TerrainModelError
 
+        if path is None:  # the shipped model
+            with self._lock:
+                self.calls.append(("model", None))
+                self.model_path = None
+                self._snap = replace(self._snap, terrain_model=self._model_info())
+            return
         p = Path(path)
         if not p.is_file():
             raise TerrainModelError(f"{p}: cannot read model file: No such file or directory")
@@ -137,6 +144,11 @@ class FakeRuntime:
         with self._lock:
             self.calls.append(("model", str(p)))
             self.model_path = str(p)
+            self._snap = replace(self._snap, terrain_model=self._model_info())
+
+    def _model_info(self) -> dict:
+        source = "shipped" if self.model_path is None else "file"
+        return {"source": source, "path": self.model_path or "shipped.skops", "terrains": ["asphalt", "grass"]}
 
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None:
         if not self.is_sim:
@@ -288,4 +300,5 @@ class FakeRuntime:
             faults=tuple(self.faults),
             bus_health="ok",
             e_threshold=12.0,
+            terrain_model=self._model_info(),
         )

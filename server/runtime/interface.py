@@ -50,7 +50,8 @@ class RuntimeInterface(Protocol):
 
     def set_params(self, changes: dict[str, Any]) -> dict[str, Any]: ...
 
-    def load_terrain_model(self, path: str | Path) -> None: ...
+    def load_terrain_model(self, path: str | Path | None) -> None:
+        """Classify with the model at ``path``; None: the shipped one."""
 
     def start_learning(
         self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None

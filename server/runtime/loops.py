@@ -55,6 +55,7 @@ class Loops:
         *,
         world: Any = None,
         terrain_model: Any = None,
+        terrain_model_info: dict | None = None,
         theta_deg: float | None = None,
     ) -> None:
         self.backend = backend
@@ -68,6 +69,7 @@ class Loops:
         self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
         self.terrain_model = terrain_model
+        self.terrain_model_info = terrain_model_info  # server.terrain.dataset.model_info of it
         self.mode: str = Mode.IDLE
         self.controller: str = Controller.FUSED
         self.rows: list[CycleRow] = []

@@ -48,6 +48,7 @@ class Published(Protocol):
     track_view: TrackView
     events: collections.deque[str]
     wizard: Any  # server.runtime.wizard.WizardLink: its session's view
+    terrain_model_info: dict | None
 
     def active_controller(self) -> str: ...
 
@@ -91,4 +92,5 @@ def snapshot_of(rt: Published, t: float, gt: GroundTruth | None = None) -> Snaps
         e_threshold=rt.gait.e_threshold,
         events=tuple(rt.events),
         learning=None if session is None else session.view(),
+        terrain_model=rt.terrain_model_info,
     )

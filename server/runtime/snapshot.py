@@ -114,6 +114,9 @@ class Snapshot:
     e_threshold: float | None
     events: tuple[str, ...] = field(default=())  # recent log lines
     learning: dict | None = None  # the learning wizard's state (server.learning.session.LearningSession.view)
+    terrain_model: dict | None = (
+        None  # the classifier in use: source, path, terrains (server.terrain.dataset.model_info)
+    )
 
     def status(self) -> dict:
         """JSON-ready summary (no images) for REST and scripts."""
@@ -151,5 +154,6 @@ class Snapshot:
             "frame_index": None if self.frame is None else self.frame.index,
             "events": list(self.events[-10:]),
             "learning": self.learning,
+            "terrain_model": self.terrain_model,
         }
         return d

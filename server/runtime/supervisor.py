@@ -32,7 +32,7 @@ from server.runtime.commands import finite
 from server.runtime.loops import Loops
 from server.runtime.rows import CycleEvent, TickEvent
 from server.runtime.snapshot import Mode
-from server.terrain.dataset import load_terrain_model
+from server.terrain.dataset import load_terrain_model, model_info
 from server.vision.facade import Vision
 
 
@@ -63,7 +63,8 @@ class Runtime(Loops):
             LockstepClock(backend.advance_to, start=backend.time) if lockstep else LiveClock(offset=backend.time)
         )
         model = load_terrain_model(terrain_model)
-        return cls(backend, settings, clock, world=backend.world, terrain_model=model)
+        info = model_info(model, terrain_model)
+        return cls(backend, settings, clock, world=backend.world, terrain_model=model, terrain_model_info=info)
 
     @classmethod
     def for_serial(
@@ -86,7 +87,9 @@ class Runtime(Loops):
         model = load_terrain_model(terrain_model)
         backend = HardwareBackend.open(settings, port, camera)
         try:
-            rt = cls(backend, settings, LiveClock(), terrain_model=model)
+            rt = cls(
+                backend, settings, LiveClock(), terrain_model=model, terrain_model_info=model_info(model, terrain_model)
+            )
             if backend.camera is None:
                 rt.set_controller(Controller.TACTILE)
             return rt
@@ -212,13 +215,18 @@ class Runtime(Loops):
         self.commands.submit(apply)
         return new.model_dump()
 
-    def load_terrain_model(self, path: str | Path) -> None:
+    def load_terrain_model(self, path: str | Path | None) -> None:
+        """Classify with the model at ``path``; None: the shipped one (back from a learnt or loaded one)."""
         model = load_terrain_model(path)
+        if model is None:
+            raise ValueError("terrain model: this installation ships none (server/models/terrain_default.skops)")
+        info = model_info(model, path)
 
         def apply() -> None:
             self.terrain_model = model
+            self.terrain_model_info = info
             self.window.clear()
-            self.log(f"terrain model {path}")
+            self.log(f"terrain model {path or 'shipped'}")
 
         self.commands.submit(apply)
 

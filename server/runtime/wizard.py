@@ -24,6 +24,7 @@ from server.learning.session import LEARNING_ACTIONS, LearningSession, default_o
 from server.runtime.commands import CommandQueue
 from server.runtime.rows import CycleRow
 from server.runtime.snapshot import Mode
+from server.terrain.dataset import model_info
 
 
 class WizardHost(Protocol):
@@ -32,6 +33,7 @@ class WizardHost(Protocol):
     settings: Settings
     world: Any
     terrain_model: Any
+    terrain_model_info: dict | None
     commands: CommandQueue
     mode: str
     gait: TripodGait
@@ -143,6 +145,7 @@ class WizardLink:
 
         def apply() -> None:
             rt.terrain_model = model
+            rt.terrain_model_info = model_info(model, session.result.get("model"), learned=True)
             rt.window.clear()
             if rt.mode == Mode.LEARNING:
                 rt.mode = Mode.IDLE

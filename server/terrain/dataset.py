@@ -234,6 +234,17 @@ def load_model(path: str | Path) -> TerrainModel:
     return loads(data, source=str(path))
 
 
+def model_info(model: TerrainModel | None, path: str | Path | None = None, *, learned: bool = False) -> dict | None:
+    """What a terrain model is, for viewers: ``source`` (shipped: the file hexroad ships, ``path``
+    None; file: one loaded by path or upload; learned: the wizard's), its ``path`` and the
+    sub-terrain labels it tells apart."""
+    if model is None:
+        return None
+    shipped = path is None or Path(path).resolve() == DEFAULT_MODEL_FILE.resolve()
+    source = "learned" if learned else "shipped" if shipped else "file"
+    return {"source": source, "path": str(path or DEFAULT_MODEL_FILE), "terrains": model.sub_labels}
+
+
 def load_terrain_model(path: str | Path | None) -> TerrainModel | None:
     """The terrain model at ``path`` (None: the shipped one, if present); TerrainModelError
     (a ValueError naming the file) for a foreign, corrupt or other-version file."""

@@ -124,4 +124,16 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         await asyncio.to_thread(runtime.load_terrain_model, Path(body.path))
         return ok("terrain-model", path=body.path)
 
+    @router.get("/api/terrain-model", tags=["parameters"])
+    async def terrain_model_info() -> dict[str, Any]:
+        """The terrain model in use: ``source`` (shipped, file, learned: the wizard's), ``path``,
+        ``terrains`` (the sub-terrains it tells apart); ``{"source": null}`` without one."""
+        return runtime.snapshot().terrain_model or {"source": None}
+
+    @router.post("/api/terrain-model/shipped", tags=["parameters"])
+    async def terrain_model_shipped() -> dict[str, Any]:
+        """Revert to the shipped terrain model (after the wizard's, or a loaded one, replaced it)."""
+        await asyncio.to_thread(runtime.load_terrain_model, None)
+        return ok("terrain-model", source="shipped")
+
     return router
