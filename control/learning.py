@@ -54,6 +54,19 @@ class LearningState(StrEnum):
     CANCELLED = "cancelled"
 
 
+#: The user's steps the wizard takes in each state (the others are refused); "place" is the simulator's.
+ACTIONS_IN_STATE: dict[LearningState, tuple[str, ...]] = {
+    LearningState.PLACE: ("place", "placed", "cancel"),
+    LearningState.COLLECT: ("cancel",),
+    LearningState.ASK: ("repeat", "more", "next", "cancel"),
+    LearningState.READY: ("train", "cancel"),
+    LearningState.TRAINING: (),
+    LearningState.DONE: (),
+    LearningState.FAILED: ("train", "cancel"),
+    LearningState.CANCELLED: (),
+}
+
+
 @dataclass(frozen=True)
 class LearningPlan:
     """What to learn: sub-terrain labels in the order they are walked, cycles per terrain, drive."""

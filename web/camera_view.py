@@ -12,6 +12,10 @@ from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
 
 
+#: Distance of the overlay's text from the image's edges [px] (clear of the dashboard's rounded corners).
+OVERLAY_MARGIN_PX = 12
+
+
 def draw_camera(snap: Snapshot) -> np.ndarray | None:
     """The latest camera frame with the road mask tinted and the detected path drawn on it."""
     import cv2
@@ -39,11 +43,15 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
     tip = (int(base[0] - math.sin(ang) * h * 0.25), int(base[1] - math.cos(ang) * h * 0.25))
     cv2.arrowedLine(img, base, tip, (255, 230, 0), 2, cv2.LINE_AA, tipLength=0.25)
     label = f"q {snap.image_quality:.2f}  {snap.active_controller}"
-    cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    # Inside OVERLAY_MARGIN_PX: the dashboard shows the image with rounded corners, which clipped
+    # the first character of a label drawn 6 px from the edge.
+    m = OVERLAY_MARGIN_PX
+    (_, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+    cv2.putText(img, label, (m, m + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(img, label, (m, m + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     if snap.faults:
         cv2.putText(
-            img, ",".join(snap.faults), (6, h - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA
+            img, ",".join(snap.faults), (m, h - m), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA
         )
     return img
 

@@ -12,6 +12,7 @@ from control.fusion import Controller
 from server.robot.interfaces import CameraFault
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Mode, Snapshot
+from web.control_state import Enabled
 from web.scene import TERRAIN_COLOURS
 
 PUSH_DEG = 30.0
@@ -58,19 +59,21 @@ class ControlPanel:
             + (f" · [teleop page]({teleop_url})" if teleop_url else "")
         )
         gui.add_html(legend_html())
+        self._busy = gui.add_markdown("")  # what takes time now (web.control_state.busy)
         with gui.add_folder("Controls"):
-            b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
-            b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
+            self._start = b_start = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
+            self._stop = b_stop = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self._mode = gui.add_dropdown("Mode", [m.value for m in Mode], initial_value=rt.snapshot().mode)
             self._controller = gui.add_dropdown(
                 "Controller", [c.value for c in Controller], initial_value=rt.snapshot().controller
             )
-            drive = gui.add_button_group(
+            self._drive_group = drive = gui.add_button_group(
                 "Teleop",
                 list(DRIVE_KEYS),
                 hint="held until ■ or Stop; the runtime's deadman covers a lost dashboard",
             )
         self._message = gui.add_markdown("")
+        self._clear: Any = None
 
         @b_start.on_click
         def _(ev: Any) -> None:
@@ -113,7 +116,7 @@ class ControlPanel:
             )
             secs = gui.add_number("Seconds (0 = until cleared)", 0.0, min=0.0, max=600.0, step=1.0)
             b_fault = gui.add_button("Inject fault", color="orange")
-            b_clear = gui.add_button("Clear faults")
+            self._clear = b_clear = gui.add_button("Clear faults", disabled=True)
             push = gui.add_button_group("Push (turn by hand)", [f"⟲ {PUSH_DEG:.0f}°", f"⟳ {PUSH_DEG:.0f}°"])
 
         @b_fault.on_click
@@ -151,9 +154,24 @@ class ControlPanel:
             self._drive_sent = now
             return drive
 
-    def sync(self, snap: Snapshot) -> None:
-        """Show the runtime's mode and controller (changes that came from elsewhere)."""
+    def sync(self, snap: Snapshot, can: Enabled, busy: str = "") -> None:
+        """Show the runtime's mode and controller (changes that came from elsewhere) and what is
+        busy; enable the buttons that can act (web.control_state)."""
+        if busy != self._busy.content:
+            self._busy.content = busy
+        for handle, on in ((self._start, can.start), (self._stop, can.stop), (self._drive_group, can.teleop)):
+            set_enabled(handle, on)
+        if self._clear is not None:
+            set_enabled(self._clear, can.clear_faults)
+        if not can.teleop:
+            self.set_drive(None)
         if self._mode.value != snap.mode and snap.mode in self._mode.options:
             self._mode.value = snap.mode
         if self._controller.value != snap.controller:
             self._controller.value = snap.controller
+
+
+def set_enabled(handle: Any, on: bool) -> None:
+    """Enable or disable a viser control, sending only a change."""
+    if handle.disabled == on:
+        handle.disabled = not on

@@ -22,8 +22,10 @@ from typing import Any
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
 from web.camera_view import CameraView, StatusView
+from web.control_state import busy, enabled
 from web.controls import ControlPanel
 from web.learning_panel import LearningPanel
+from web.model_panel import ModelPanel
 from web.plots import TimeSeries
 from web.scene import Scene
 
@@ -37,6 +39,7 @@ class Dashboard:
     _scene: Scene
     _controls: ControlPanel
     _learning: LearningPanel
+    _model: ModelPanel
     _camera: CameraView
     _status: StatusView
     _plots: TimeSeries
@@ -98,6 +101,7 @@ class Dashboard:
         self._scene = Scene(srv, self.rt)
         self._controls = ControlPanel(srv, self.rt, self.teleop_url)
         self._learning = LearningPanel(srv.gui, self.rt, self._controls.command)
+        self._model = ModelPanel(srv.gui, self.rt)
         self._camera = CameraView(srv.gui, self.rt)
         self._status = StatusView(srv.gui)
         self._plots = TimeSeries(srv.gui, self.rt)
@@ -108,9 +112,13 @@ class Dashboard:
     # -- updating -----------------------------------------------------------------------------
     def _update(self, snap: Snapshot, now: float) -> None:
         self._scene.update(snap)
-        self._learning.update(snap)
+        status = snap.status()
+        loading = self._model.loading
+        can = enabled(status, sim=bool(getattr(self.rt, "is_sim", False)), loading_model=loading)
+        self._learning.update(snap, can)
+        self._model.update(snap, can)
         self._status.update(snap)
-        self._controls.sync(snap)
+        self._controls.sync(snap, can, busy(status, loading_model=loading))
         if self._camera.update(snap, now):
             self.frames_sent += 1
         self._plots.update(snap, now)

@@ -9,6 +9,19 @@ from typing import Any
 from server.learning.session import world_terrains
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
+from web.control_state import Enabled
+from web.controls import set_enabled
+
+#: The wizard's steps, in the order of their buttons, with what each does.
+STEP_HINTS = {
+    "place": "the sim puts the robot on the terrain",
+    "placed": "the robot stands there: walk and record",
+    "repeat": "throw the round away, collect it again",
+    "more": "keep the round, another one of the same terrain",
+    "next": "keep the round, on to the next terrain",
+    "train": "train the SVM on everything kept",
+    "cancel": "end the session (the recorded cycles stay)",
+}
 
 
 def default_terrains(world: Any) -> list[str]:
@@ -49,20 +62,9 @@ class LearningPanel:
             )
             cycles = gui.add_number("Cycles per terrain", ls.cycles_per_terrain, min=5, max=1000, step=1)
             drive = gui.add_dropdown("Drive", ["semi-autonomous", "manual"], initial_value=ls.drive)
-            b_learn = gui.add_button("Start learning")
-            steps = (["place"] if getattr(rt, "is_sim", False) else []) + [
-                "placed",
-                "repeat",
-                "more",
-                "next",
-                "train",
-                "cancel",
-            ]
-            step = gui.add_button_group(
-                "Step",
-                steps,
-                hint="place: the sim puts the robot on the terrain; placed: it stands there, walk and record",
-            )
+            self._learn = b_learn = gui.add_button("Start learning")
+            names = [n for n in STEP_HINTS if n != "place" or getattr(rt, "is_sim", False)]
+            self._steps = {n: gui.add_button(n, hint=STEP_HINTS[n], disabled=True) for n in names}
             self._markdown = gui.add_markdown(learning_markdown(None))
 
         @b_learn.on_click
@@ -70,12 +72,14 @@ class LearningPanel:
             names = [t.strip() for t in terrains.value.split(",") if t.strip()]
             command(rt.start_learning, names, int(cycles.value), drive.value)
 
-        @step.on_click
-        def _(ev: Any) -> None:
-            command(rt.learning_action, ev.target.value)
+        for name, button in self._steps.items():
+            button.on_click(lambda ev, name=name: command(rt.learning_action, name))
 
-    def update(self, snap: Snapshot) -> None:
-        """Show the session's state when it changed."""
+    def update(self, snap: Snapshot, can: Enabled) -> None:
+        """Show the session's state when it changed; enable the steps its state takes."""
         text = learning_markdown(snap.learning)
         if text != self._markdown.content:
             self._markdown.content = text
+        set_enabled(self._learn, can.learn_start)
+        for name, button in self._steps.items():
+            set_enabled(button, name in can.steps)

@@ -142,8 +142,25 @@ def add_world(scene: Any, world: Any) -> np.ndarray:
     return np.array([cx, cy, 0.0])
 
 
+def chase_camera(pose: tuple[float, float, float]) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(position, look_at) of a camera behind and left of the robot at ``pose``, looking ahead of it."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (x - 1.5 * c + 0.5 * s, y - 1.5 * s - 0.5 * c, 0.9), (x + 0.6 * c, y + 0.6 * s, 0.0)
+
+
+def follow(
+    position: npt.ArrayLike, look_at: npt.ArrayLike, moved: tuple[float, float]
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A viewer's camera carried along by the robot's move (dx, dy) [m]: the view a person chose
+    (angle, distance) stays, the robot stays in it."""
+    d = np.array([moved[0], moved[1], 0.0])
+    return tuple((np.asarray(position, float) + d).tolist()), tuple((np.asarray(look_at, float) + d).tolist())
+
+
 class Scene:
-    """The 3D view: built once on the server's scene, then ``update(snap)`` moves robot, legs, track."""
+    """The 3D view: built once on the server's scene, then ``update(snap)`` moves robot, legs, track,
+    and, with "Follow the robot" ticked, every viewer's camera with the robot."""
 
     def __init__(self, server: Any, runtime: RuntimeInterface) -> None:
         self.server = server
@@ -164,18 +181,36 @@ class Scene:
         self._track_key: tuple = ()
         scene.add_grid("/grid", width=40, height=40, cell_size=1.0, position=(0, 0, -0.01), visible=world is None)
         server.on_client_connect(self._look_at_robot)
+        self._followed: tuple[float, float] | None = None  # the pose the cameras were last carried to
+        self._follow = server.gui.add_checkbox("Follow the robot", False, hint="the 3D view's camera moves with it")
+
+        @self._follow.on_update
+        def _(ev: Any) -> None:
+            self._followed = None
+            if self._follow.value:
+                for client in server.get_clients().values():
+                    self._look_at_robot(client)
 
     def _look_at_robot(self, client: Any) -> None:
         """A new client's camera: behind and left of the robot, looking ahead of it."""
         snap = self.rt.snapshot()
-        x, y, yaw = snap.pose if snap.pose is not None else (0.0, 0.0, 0.0)
-        client.camera.position = (
-            x - 1.5 * math.cos(yaw) + 0.5 * math.sin(yaw),
-            y - 1.5 * math.sin(yaw) - 0.5 * math.cos(yaw),
-            0.9,
-        )
-        client.camera.look_at = (x + 0.6 * math.cos(yaw), y + 0.6 * math.sin(yaw), 0.0)
+        position, look_at = chase_camera(snap.pose if snap.pose is not None else (0.0, 0.0, 0.0))
+        client.camera.position = position
+        client.camera.look_at = look_at
         client.camera.up_direction = (0.0, 0.0, 1.0)
+
+    def _carry_cameras(self, pose: tuple[float, float, float]) -> None:
+        if self._followed is not None:
+            moved = (pose[0] - self._followed[0], pose[1] - self._followed[1])
+            if abs(moved[0]) + abs(moved[1]) < 1e-3:
+                return
+            for client in self.server.get_clients().values():
+                cam = client.camera
+                position, look_at = follow(cam.position, cam.look_at, moved)
+                with client.atomic():
+                    cam.position = position
+                    cam.look_at = look_at
+        self._followed = (pose[0], pose[1])
 
     def update(self, snap: Snapshot) -> None:
         """Robot pose and legs in one message, then the track when it has grown."""
@@ -185,6 +220,8 @@ class Scene:
                 self._robot.position = (x, y, self.rt.settings.gait.body_height_m)
                 self._robot.wxyz = yaw_wxyz(yaw)
             self._legs.points = leg_segments(self.geometry, snap.joint_angles)
+        if self._follow.value and snap.pose is not None:
+            self._carry_cameras(snap.pose)
         self._update_track(snap)
 
     def _update_track(self, snap: Snapshot) -> None:

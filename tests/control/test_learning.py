@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 
 from control.learning import LearningError, LearningState, LearningWizard, plan_from, search_mode_for
@@ -106,3 +108,41 @@ def test_more_keeps_the_round_and_collects_the_terrain_again():
     assert w.terrain == "grass"
     with pytest.raises(LearningError, match="more: only in state ask"):
         w.more()
+
+
+def _in_state(state: LearningState) -> LearningWizard:
+    """A wizard brought to ``state`` through the user's steps."""
+    w = LearningWizard(plan_from(["asphalt", "grass"], cycles=1))
+    path: dict[LearningState, list[Callable[[], object]]] = {
+        LearningState.PLACE: [],
+        LearningState.COLLECT: [w.placed],
+        LearningState.ASK: [w.placed, w.recorded],
+        LearningState.READY: [w.placed, w.recorded, w.next, w.placed, w.recorded, w.next],
+        LearningState.TRAINING: [w.placed, w.recorded, w.next, w.placed, w.recorded, w.next, w.train],
+        LearningState.CANCELLED: [w.cancel],
+    }
+    if state in (LearningState.DONE, LearningState.FAILED):
+        for step in path[LearningState.TRAINING]:
+            step()
+        w.trained(state is LearningState.DONE, "x")
+    else:
+        for step in path[state]:
+            step()
+    assert w.state is state
+    return w
+
+
+@pytest.mark.parametrize("state", list(LearningState))
+def test_actions_in_state_are_exactly_the_steps_the_wizard_takes(state):
+    """The dashboard enables the steps of ACTIONS_IN_STATE: each must be taken, every other refused."""
+    from control.learning import ACTIONS_IN_STATE
+
+    for action in ("placed", "repeat", "more", "next", "train", "cancel"):
+        w = _in_state(state)
+        try:
+            getattr(w, action)()
+            took = True
+        except LearningError:
+            took = False
+        assert took == (action in ACTIONS_IN_STATE[state]), (state, action)
+    assert ("place" in ACTIONS_IN_STATE[state]) == (state is LearningState.PLACE)  # the sim's hand, with placed

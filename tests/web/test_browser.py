@@ -229,3 +229,39 @@ def test_learning_wizard_from_the_dashboard(service, browser):
     finally:
         page.close()
         _post(f"{rest}/api/stop")
+
+
+def _enabled(page, name: str) -> bool:
+    return page.get_by_role("button", name=name, exact=True).first.is_enabled(timeout=30_000)
+
+
+def test_buttons_are_enabled_only_when_they_can_act(service, browser):
+    """Issue 17: Start, Stop and the wizard's steps were enabled in every state."""
+    rest = service["rest"]
+    _post(f"{rest}/api/stop")
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    try:
+        page.goto(service["dashboard"], wait_until="domcontentloaded", timeout=60_000)
+        _wait(lambda: _enabled(page, "Start") and not _enabled(page, "Stop"), 60, "idle: Start on, Stop off")
+        assert not _enabled(page, "Revert to the shipped model")  # the shipped model classifies
+        page.get_by_role("button", name="Start", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/status")["running"], 30, "running after Start")
+        _wait(lambda: not _enabled(page, "Start") and _enabled(page, "Stop"), 30, "walking: Start off, Stop on")
+        page.get_by_role("button", name="Stop", exact=True).click()
+        _wait(lambda: _enabled(page, "Start") and not _enabled(page, "Stop"), 30, "stopped: Start on, Stop off")
+
+        page.get_by_text("Learning", exact=True).click(timeout=60_000)
+        steps = ("place", "placed", "repeat", "more", "next", "train", "cancel")
+        _wait(lambda: not any(_enabled(page, s) for s in steps), 30, "no session: every step off")
+        r = _post(f"{rest}/api/learning/start", {"terrains": ["asphalt", "grass"], "cycles": 5})
+        assert r["learning"]["state"] == "place"
+        want = {"place": True, "placed": True, "cancel": True, "repeat": False, "more": False, "next": False}
+        _wait(lambda: all(_enabled(page, s) == on for s, on in want.items()), 30, f"state place: {want}")
+        assert not _enabled(page, "train") and not _enabled(page, "Start learning")
+        page.get_by_role("button", name="cancel", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/learning")["state"] == "cancelled", 20, "cancelled")
+        _wait(lambda: not any(_enabled(page, s) for s in steps), 30, "cancelled: every step off")
+        assert _enabled(page, "Start learning")
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")
