@@ -11,7 +11,6 @@ import numpy as np
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
 
-
 #: Distance of the overlay's text from the image's edges [px] (clear of the dashboard's rounded corners).
 OVERLAY_MARGIN_PX = 12
 
@@ -45,13 +44,13 @@ def draw_camera(snap: Snapshot) -> np.ndarray | None:
     label = f"q {snap.image_quality:.2f}  {snap.active_controller}"
     # Inside OVERLAY_MARGIN_PX: the dashboard shows the image with rounded corners, which clipped
     # the first character of a label drawn 6 px from the edge.
-    m = OVERLAY_MARGIN_PX
+    pad = OVERLAY_MARGIN_PX
     (_, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
-    cv2.putText(img, label, (m, m + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, label, (m, m + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(img, label, (pad, pad + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(img, label, (pad, pad + th), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     if snap.faults:
         cv2.putText(
-            img, ",".join(snap.faults), (m, h - m), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA
+            img, ",".join(snap.faults), (pad, h - pad), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 80, 80), 1, cv2.LINE_AA
         )
     return img
 
