@@ -265,3 +265,16 @@ def test_buttons_are_enabled_only_when_they_can_act(service, browser):
     finally:
         page.close()
         _post(f"{rest}/api/stop")
+
+
+def test_teleop_page_shows_the_camera_with_mask_and_path(service, browser):
+    """Issue 17: the teleop page had no camera image."""
+    page = browser.new_page()
+    try:
+        page.goto(f"{service['rest']}/teleop", wait_until="load")
+        shown = """() => { const im = document.getElementById('camera');
+                           return im && im.naturalWidth >= 200 && im.src.startsWith('blob:') ? im.src : null; }"""
+        first = _wait(lambda: page.evaluate(shown), 90, "the camera image on the teleop page")
+        _wait(lambda: (s := page.evaluate(shown)) and s != first, 60, "a new camera image")
+    finally:
+        page.close()

@@ -154,6 +154,29 @@ function showStatus(s) {
   $("s-cycle").textContent = s.gait_cycle;
 }
 
+// The camera with the road mask and path: a new frame (the status' frame_index) is fetched once the
+// last one has arrived, at most every CAMERA_MS; a slow link drops frames, it never queues them.
+const CAMERA_MS = 200;
+let cameraShown = null, cameraBusy = false;
+async function refreshCamera() {
+  if (cameraBusy || !status || status.frame_index === null || status.frame_index === cameraShown) return;
+  cameraBusy = true;
+  const index = status.frame_index;
+  try {
+    const r = await fetch("/api/camera.jpg?overlay=true", { headers: {} });
+    if (r.ok) {
+      const url = URL.createObjectURL(await r.blob());
+      const img = $("camera"), old = img.src;
+      img.onload = () => { if (old && old.startsWith("blob:")) URL.revokeObjectURL(old); };
+      img.src = url;
+      cameraShown = index;
+      $("cam-note").textContent = `frame ${r.headers.get("X-Frame-Index") ?? index}`;
+    }
+  } catch (e) { /* the status stream reports a lost connection */ }
+  finally { cameraBusy = false; }
+}
+setInterval(refreshCamera, CAMERA_MS);
+
 function setConnected(ok) {
   if (connected && !ok) { held.clear(); render(); lastSent = [0, 0]; msg("connection lost: stopped (the server's deadman halts the robot)"); }
   connected = ok;

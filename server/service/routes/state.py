@@ -14,6 +14,7 @@ from server.robot.interfaces import CameraFault
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Mode
 from server.service.bodies import teleop_limits
+from server.vision.overlay import draw_camera
 
 
 def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
@@ -41,16 +42,21 @@ def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
         }
 
     @router.get("/api/camera.jpg", tags=["state"], response_class=Response)
-    def camera_jpeg() -> Response:
-        """The latest camera frame as JPEG (404 before the first frame)."""
+    def camera_jpeg(
+        overlay: bool = Query(False, description="draw the road mask, path and steering on it"),
+    ) -> Response:
+        """The latest camera frame as JPEG (404 before the first frame); ``overlay=true``: with the road
+        mask (blue tint), the detected path (red), the steering (yellow) and the image quality."""
         import cv2
 
-        frame = runtime.snapshot().frame
+        snap = runtime.snapshot()
+        frame = snap.frame
         if frame is None:
             raise HTTPException(404, detail="camera: no frame yet")
+        rgb = draw_camera(snap) if overlay else frame.rgb
         _, buf = cv2.imencode(
             ".jpg",
-            np.ascontiguousarray(frame.rgb[..., ::-1]),
+            np.ascontiguousarray(np.asarray(rgb)[..., ::-1]),
             [cv2.IMWRITE_JPEG_QUALITY, runtime.settings.service.jpeg_quality],
         )
         return Response(buf.tobytes(), media_type="image/jpeg", headers={"X-Frame-Index": str(frame.index)})

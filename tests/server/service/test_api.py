@@ -264,6 +264,18 @@ def test_camera_jpeg(client, rt):
     assert r.status_code == 200 and r.content[:2] == b"\xff\xd8"
 
 
+def test_camera_jpeg_with_the_mask_and_path_for_the_teleop_page(client, rt):
+    import cv2
+    import numpy as np
+
+    plain, drawn = (client.get("/api/camera.jpg", params=p) for p in ({}, {"overlay": "true"}))
+    assert drawn.status_code == 200 and drawn.content[:2] == b"\xff\xd8", drawn.text
+    a, b = (np.asarray(cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR), int) for r in (plain, drawn))
+    assert a.shape == b.shape and np.abs(a - b).max(axis=2).mean() > 5  # the mask tints a good part of it
+    page = client.get("/teleop").text
+    assert 'id="camera"' in page and "/api/camera.jpg?overlay=true" in client.get("/static/teleop.js").text
+
+
 def test_websocket_stream(client, rt):
     with client.websocket_connect("/api/stream?hz=50") as ws:
         a = json.loads(ws.receive_text())
