@@ -216,17 +216,25 @@ def follow_cmd(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario) if args.scenario else None
     if scenario is not None and args.world:
         raise ValueError("sim follow: --world and --scenario exclude each other (a scenario names its world)")
+    from server.experiments.progress import Progress
+
     start = parse_pose(args.start) if args.start else None
-    result, rt = follow(
-        args.controller,
-        world=args.world,
-        scenario=scenario,
-        seconds=args.seconds,
-        start=start,
-        model=args.model,
-        seed=args.seed,
-        settings=Settings.load(args.config),
-    )
+    seconds = args.seconds if args.seconds is not None else (scenario.duration_s if scenario else 120.0)
+    progress = Progress(seconds)
+    try:
+        result, rt = follow(
+            args.controller,
+            world=args.world,
+            scenario=scenario,
+            seconds=args.seconds,
+            start=start,
+            model=args.model,
+            seed=args.seed,
+            settings=Settings.load(args.config),
+            progress=progress,
+        )
+    finally:
+        progress.close()
     if args.plot:
         plot_run(result, rt.world, args.plot, title=f"{result['scenario'] or result['world']}: {args.controller}")
         result["plot"] = str(args.plot)

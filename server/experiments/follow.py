@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +34,10 @@ def follow(
     model: str | Path | None = None,
     seed: int | None = None,
     settings: Settings | None = None,
+    progress: Callable[[float, int], None] | None = None,
 ) -> tuple[dict, Runtime]:
-    """Run one experiment; returns (the JSON-ready result, the runtime for plotting)."""
+    """Run one experiment; returns (the JSON-ready result, the runtime for plotting). ``progress``
+    is called after every gait tick with the simulated seconds done and the gait cycles so far."""
     if scenario is None and world is None:
         raise ValueError("follow: give a world or a scenario")
     world_src = scenario.world_source if scenario is not None else world
@@ -58,6 +61,9 @@ def follow(
     rt.start()
     if scenario is not None:
         rt.add_scenario_events(list(scenario.events))
+    if progress is not None:
+        t0 = rt.clock.now()
+        rt.add_tick_hook(lambda ev: progress(ev.t - t0, len(rt.rows)))
     wall0 = time.perf_counter()
     try:
         asyncio.run(rt.run(seconds=seconds))
@@ -88,6 +94,7 @@ def summarise(
         "distance_along_road_m": round(_arc(rt, start_xy), 3),
         "real_time_factor": round(seconds / wall, 2) if wall > 0 else None,
         "gait_cycles": len(rows),
+        "events": [] if scenario is None else [e.model_dump(exclude_none=True) for e in scenario.events],
         "cycles": [r.as_dict() for r in rows],
     }
 

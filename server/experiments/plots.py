@@ -1,11 +1,11 @@
 """The seed's Fig. 5.12 for a run: (a) the track coloured by predicted terrain, (b) the decision
 diagram: predicted terrain, image quality and steering over time, the background coloured by the
-active controller."""
+active controller (in the legend), the scenario's pushes (dashed lines) and camera faults (hatched)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,13 +18,42 @@ if TYPE_CHECKING:
 TERRAIN_COLOURS = {"On": "#1f5fd6", "Off": "#d62728", "Off_left": "#ff8c1a", "Off_right": "#2ca02c"}
 CONTROLLER_COLOURS = {ActiveController.VISUAL: "#dfe9f7", ActiveController.TACTILE: "#f7e3d9"}
 TERRAIN_LEVELS = ["Off_right", "On", "Off_left", "Off"]
+PUSH_COLOUR = "#7b2cbf"
+FAULT_HATCH = "////"
+
+
+def fault_spans(events: list[dict], end_s: float) -> list[tuple[float, float, str]]:
+    """(start, end, kind) of each camera fault of a scenario's events: until its duration, the next
+    clear, or the end of the run."""
+    spans = []
+    for i, e in enumerate(events):
+        if e["kind"] != "fault":
+            continue
+        stop = e["at_s"] + e["duration_s"] if e.get("duration_s") else end_s
+        clears = [c["at_s"] for c in events[i + 1 :] if c["kind"] == "clear" and c["at_s"] >= e["at_s"]]
+        spans.append((e["at_s"], min([stop, end_s, *clears]), str(e["fault"])))
+    return spans
 
 
 def plot_run(result: dict, world: World, path: str | Path, title: str | None = None) -> Path:
+    """Draw Fig. 5.12 of ``result`` (server.experiments.follow) into the PNG ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = figure_run(result, world, title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure_run(result: dict, world: World, title: str | None = None) -> Any:
+    """Fig. 5.12 of ``result`` as a matplotlib Figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     cycles = result["cycles"]
     t = np.array([c["t"] for c in cycles], dtype=float)
@@ -68,8 +97,36 @@ def plot_run(result: dict, world: World, path: str | Path, title: str | None = N
         t, [level.get(c["true_class"], np.nan) for c in cycles], where="post", color="0.6", ls=":", label="true"
     )
     axes[0].set_yticks(range(len(TERRAIN_LEVELS)), TERRAIN_LEVELS)
-    axes[0].legend(loc="upper right", fontsize=7)
-    axes[0].set_title(title or "(b) decision diagram (background: visual blue, tactile orange)")
+    end_s = max(t[-1] if len(t) else 1.0, 1.0)
+    events = result.get("events", [])
+    for a in axes:
+        for e in events:
+            if e["kind"] == "push":
+                a.axvline(e["at_s"], color=PUSH_COLOUR, ls="--", lw=1.2)
+        for t0, t1, _ in fault_spans(events, end_s):
+            a.axvspan(t0, t1, facecolor="none", edgecolor="0.35", hatch=FAULT_HATCH, lw=0)
+    for e in events:
+        if e["kind"] == "push":
+            axes[0].annotate(
+                f"push {e['yaw_deg']:+.0f}°",
+                (e["at_s"], 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -10),
+                textcoords="offset points",
+                fontsize=7,
+                color=PUSH_COLOUR,
+            )
+    handles, _ = axes[0].get_legend_handles_labels()
+    handles += [Patch(color=CONTROLLER_COLOURS[c], label=f"{c.value} steers") for c in ActiveController]
+    if any(e["kind"] == "push" for e in events):
+        handles.append(plt.Line2D([], [], color=PUSH_COLOUR, ls="--", label="push"))
+    faults = sorted({k for _, _, k in fault_spans(events, end_s)})
+    if faults:
+        handles.append(
+            Patch(facecolor="none", edgecolor="0.35", hatch=FAULT_HATCH, label=f"fault: {', '.join(faults)}")
+        )
+    axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
+    axes[0].set_title(title or "(b) decision diagram")
     axes[1].plot(t, [c["image_quality"] for c in cycles], color="#444")
     axes[1].set_ylabel("image quality")
     axes[1].set_ylim(-0.05, 1.05)
@@ -78,9 +135,5 @@ def plot_run(result: dict, world: World, path: str | Path, title: str | None = N
     axes[2].set_ylabel("ω [rad/s]")
     axes[2].set_xlabel("time [s]")
     for a in axes:
-        a.set_xlim(0, max(t[-1] if len(t) else 1.0, 1.0))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        a.set_xlim(0, end_s)
+    return fig
