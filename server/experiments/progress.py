@@ -1,5 +1,6 @@
 """Progress of a long lockstep run on stderr (`hexroad sim follow`): nothing for a short run; after
-``after_s`` of wall time a tqdm bar on a terminal, else a line every ``every_s`` (logs, pipes)."""
+``after_s`` of wall time from its first tick a tqdm bar on a terminal, else a line every ``every_s``
+(logs, pipes)."""
 
 from __future__ import annotations
 
@@ -28,20 +29,22 @@ class Progress:
         self.every_s = every_s
         self.out = out if out is not None else sys.stderr
         self.clock = clock
-        self.start = clock()
+        self.start: float | None = None  # wall time of the first tick (loading the world is not the run)
         self._last_line: float | None = None
         self._bar: Any = None
         self._done = 0.0
 
     def line(self, done_s: float, cycles: int) -> str:
         """One progress line: simulated time done of the total, cycles, the real-time factor."""
-        wall = self.clock() - self.start
+        wall = self.clock() - (self.start if self.start is not None else self.clock())
         rate = f", {done_s / wall:.1f}x real time" if wall > 0 else ""
         pct = 100.0 * done_s / self.total_s if self.total_s > 0 else 100.0
         return f"{self.what}: {done_s:.0f} of {self.total_s:.0f} s simulated ({pct:.0f}%), {cycles} gait cycles{rate}"
 
     def __call__(self, done_s: float, cycles: int) -> None:
         now = self.clock()
+        if self.start is None:
+            self.start = now
         if now - self.start < self.after_s:
             return
         if self.out.isatty():

@@ -76,17 +76,20 @@ class _Clock:
 
 def test_progress_is_quiet_for_a_short_run_then_prints_a_line_every_period():
     clock, out = _Clock(), io.StringIO()
+    clock.t = 100.0  # loading the world: not part of the run
     p = Progress(120.0, after_s=3.0, every_s=10.0, out=out, clock=clock)
-    clock.t = 2.0
+    clock.t = 102.0
+    p(0.0, 0)  # the first tick starts the wall clock
+    clock.t = 104.0
     p(20.0, 3)
     assert out.getvalue() == ""  # a short run says nothing
-    clock.t = 4.0
+    clock.t = 106.0
     p(40.0, 6)
     assert out.getvalue() == "sim follow: 40 of 120 s simulated (33%), 6 gait cycles, 10.0x real time\n"
-    clock.t = 9.0
+    clock.t = 111.0
     p(60.0, 9)
     assert out.getvalue().count("\n") == 1  # not yet another line
-    clock.t = 14.5
+    clock.t = 116.5
     p(90.0, 14)
     assert out.getvalue().splitlines()[-1].startswith("sim follow: 90 of 120 s simulated (75%), 14 gait cycles")
     p.close()
