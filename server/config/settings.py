@@ -13,6 +13,7 @@ Sources, highest priority first: keyword arguments, environment variables
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from pathlib import Path
@@ -502,6 +503,15 @@ class Settings(BaseSettings):
         del data  # parsed here for the error message; the TOML source below reads it under the environment
         from_file = type(cls.__name__, (cls,), {"model_config": {**cls.model_config, "toml_file": str(path)}})
         return _validated(lambda: from_file(**overrides), str(path))
+
+
+def without_deadman(settings: Settings | None) -> Settings:
+    """A copy of the settings for a headless run in lockstep, driven by one teleop command for its
+    whole length: ``service.deadman_s`` infinite. Past the parameter's bound on purpose: no settings
+    file, environment or REST call can turn the deadman off, a program that owns the robot can."""
+    s = (settings or Settings()).model_copy(deep=True)
+    s.service = s.service.model_copy(update={"deadman_s": math.inf})
+    return s
 
 
 class ConfigError(ValueError):

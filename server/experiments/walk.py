@@ -9,13 +9,12 @@ body's largest roll and pitch; every cycle with its ground truth (majority class
 from __future__ import annotations
 
 import asyncio
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from perception.records import GaitCycle
-from server.config.settings import Settings
+from server.config.settings import Settings, without_deadman
 from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
 from server.robot.sim.world import World
@@ -49,8 +48,7 @@ class ConstantWalk:
         on_cycle: Callable[[CycleEvent, CycleTruth], None] | None = None,
     ) -> ConstantWalk:
         """The robot in ``world`` commanded to walk at ``speed`` (default: gait.default_speed_m_s) and ``turn``."""
-        settings = (settings or Settings()).model_copy(deep=True)
-        settings.service.deadman_s = math.inf  # one command for the whole walk
+        settings = without_deadman(settings)  # one command for the whole walk
         rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, start=start, camera=camera)
         walk = cls(rt, headings=[simulated(rt.backend).pose()[2]], on_cycle=on_cycle)
         rt.teleop(settings.gait.default_speed_m_s if speed is None else speed, turn)

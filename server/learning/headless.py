@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Sequence
 
 from control.learning import plan_from
-from server.config.settings import Settings
+from server.config.settings import Settings, without_deadman
 
 
 def learn_in_sim(
@@ -37,8 +37,7 @@ def learn_in_sim(
 
     if rounds < 1:
         raise ValueError(f"rounds: must be >= 1, got {rounds}")
-    settings = (settings or Settings()).model_copy(deep=True)
-    settings.service.deadman_s = float("inf")  # manual drive: one straight command for the session
+    settings = without_deadman(settings)  # manual drive: one straight command for the session
     drive = drive or settings.learning.drive
     plan_from(list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive)  # before the sim starts
     rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=drive == "semi-autonomous")

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from server.config.settings import Settings
+from server.config.settings import Settings, without_deadman
 from server.runtime.supervisor import Runtime
 from server.terrain.dataset import read_dataset
 
@@ -28,8 +28,7 @@ def until(rt: Runtime, state: str, sim_s: float = 60.0) -> None:
 
 @pytest.fixture()
 def rt():
-    settings = Settings()
-    settings.service.deadman_s = 1e6  # one teleop command per round
+    settings = without_deadman(Settings())  # one teleop command per round
     r = Runtime.for_sim("park-straight", settings, lockstep=True, seed=3, camera=False)
     yield r
     r.backend.close()
