@@ -223,7 +223,7 @@ def test_learning_wizard_from_the_dashboard(service, browser):
         _wait(lambda: _get(f"{rest}/api/status")["mode"] == "learning", 20, "mode learning")
         page.get_by_text("walking on asphalt").wait_for(timeout=20_000)  # the panel follows
         _wait(lambda: _get(f"{rest}/api/learning")["collected"]["asphalt"] >= 1, 120, "a recorded cycle")
-        page.get_by_role("button", name="cancel", exact=True).click()
+        _post(f"{rest}/api/learning/cancel")
         _wait(lambda: _get(f"{rest}/api/learning")["state"] == "cancelled", 20, "cancelled")
         assert Path(v["out"]).is_dir() and list(Path(v["out"]).glob("*.jsonl"))
     finally:
@@ -244,10 +244,12 @@ def test_buttons_are_enabled_only_when_they_can_act(service, browser):
         page.goto(service["dashboard"], wait_until="domcontentloaded", timeout=60_000)
         _wait(lambda: _enabled(page, "Start") and not _enabled(page, "Stop"), 60, "idle: Start on, Stop off")
         assert not _enabled(page, "Revert to the shipped model")  # the shipped model classifies
-        page.get_by_role("button", name="Start", exact=True).click()
-        _wait(lambda: _get(f"{rest}/api/status")["running"], 30, "running after Start")
+        # The commands go by REST: what is tested is what the page enables (a click under a heavy load
+        # can time out in Chromium, on main too; the click itself is test_dashboard_camera_updates...).
+        _post(f"{rest}/api/start")
+        _wait(lambda: _get(f"{rest}/api/status")["running"], 60, "running after start")
         _wait(lambda: not _enabled(page, "Start") and _enabled(page, "Stop"), 30, "walking: Start off, Stop on")
-        page.get_by_role("button", name="Stop", exact=True).click()
+        _post(f"{rest}/api/stop")
         _wait(lambda: _enabled(page, "Start") and not _enabled(page, "Stop"), 30, "stopped: Start on, Stop off")
 
         page.get_by_text("Learning", exact=True).click(timeout=60_000)
@@ -258,7 +260,7 @@ def test_buttons_are_enabled_only_when_they_can_act(service, browser):
         want = {"place": True, "placed": True, "cancel": True, "repeat": False, "more": False, "next": False}
         _wait(lambda: all(_enabled(page, s) == on for s, on in want.items()), 30, f"state place: {want}")
         assert not _enabled(page, "train") and not _enabled(page, "Start learning")
-        page.get_by_role("button", name="cancel", exact=True).click()
+        _post(f"{rest}/api/learning/cancel")
         _wait(lambda: _get(f"{rest}/api/learning")["state"] == "cancelled", 20, "cancelled")
         _wait(lambda: not any(_enabled(page, s) for s in steps), 30, "cancelled: every step off")
         assert _enabled(page, "Start learning")
