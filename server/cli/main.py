@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "server.cli.servo",
     "server.cli.vision",
     "server.cli.serve",
+    "server.cli.client",
 ]
 
 

@@ -59,6 +59,7 @@ class Loops:
         *,
         world: Any = None,
         terrain_model: Any = None,
+        terrain_model_info: dict | None = None,
         theta_deg: float | None = None,
     ) -> None:
         self.backend = backend
@@ -72,6 +73,7 @@ class Loops:
         self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
         self.terrain_model = terrain_model
+        self.terrain_model_info = terrain_model_info  # server.terrain.dataset.model_info of it
         self.mode: str = Mode.IDLE
         self.controller: str = Controller.FUSED
         self.rows: list[CycleRow] = []
@@ -315,7 +317,7 @@ class Loops:
     async def _vision_tick(self, t: float) -> None:
         frame = await self.call(self.backend.grab_frame, t)
         if frame is not None and (self.delivered is None or frame.index != self.delivered[0]):
-            self.delivered = (frame.index, t)  # on the runtime's clock: the sim's restarts on place/push
+            self.delivered = (frame.index, t)  # on the runtime's clock, not the camera's
         if self.delivered is None:
             return
         if frame is None or t - self.delivered[1] > self.settings.camera.timeout_s:  # stopped delivering
