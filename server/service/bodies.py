@@ -87,6 +87,30 @@ class TerrainModelPath(_Body):
     path: str = Field(min_length=1, description="Path of a terrain model file on the server")
 
 
+class FieldError(BaseModel):
+    field: str = Field(description="Dotted name of the field, or 'body'")
+    message: str
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx answer: ``detail`` is ``field: message`` of the first error; request validation also lists all."""
+
+    detail: str = Field(description="field: message")
+    errors: list[FieldError] | None = Field(None, description="Every field error (request validation only)")
+
+
+def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` for the 4xx ``codes`` an operation answers, each with :class:`ErrorBody`."""
+    what = {
+        404: "Not there yet",
+        409: "Not on this robot (the simulator's hand on the real robot)",
+        413: "Too large",
+        415: "Unsupported body type",
+        422: "Invalid input: the field is named, nothing changed",
+    }
+    return {code: {"model": ErrorBody, "description": what[code]} for code in codes}
+
+
 def teleop_limits(settings: Settings) -> dict[str, float]:
     """Largest teleop speed [m/s] and turn rate [rad/s] the gait can do (control's GaitParams.limits)."""
     speed, turn_rate = settings.gait.params().limits()

@@ -18,6 +18,7 @@ from server.service.bodies import (
     ModeBody,
     TeleopBody,
     TerrainModelPath,
+    errors,
     field_errors,
     ok,
     teleop_limits,
@@ -49,10 +50,12 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         return ok("controller", controller=body.controller)
 
     for method in ("PUT", "POST"):  # a route per method: one route for both gives both one operationId
-        router.add_api_route("/api/mode", set_mode, methods=[method], tags=["commands"])
-        router.add_api_route("/api/controller", set_controller, methods=[method], tags=["commands"])
+        router.add_api_route("/api/mode", set_mode, methods=[method], tags=["commands"], responses=errors(422))
+        router.add_api_route(
+            "/api/controller", set_controller, methods=[method], tags=["commands"], responses=errors(422)
+        )
 
-    @router.post("/api/teleop", tags=["commands"])
+    @router.post("/api/teleop", tags=["commands"], responses=errors(422))
     async def teleop(body: TeleopBody) -> dict:
         """Speed and turn rate for teleop mode. Deadman: both fall back to 0 after
         ``service.deadman_s`` without a new command, so a client repeats it while driving."""
@@ -74,7 +77,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         """Every parameter, by section (see docs/parameters.md)."""
         return runtime.get_params()
 
-    @router.patch("/api/params", tags=["parameters"])
+    @router.patch("/api/params", tags=["parameters"], responses=errors(422))
     async def patch_params(
         changes: Annotated[dict[str, dict[str, Any]], Body(examples=[{"tactile": {"kp": 0.4}}])],
     ) -> dict:
@@ -87,7 +90,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
             "applies": "at the next gait tick (gait and simulator geometry: at the next start of the service)",
         }
 
-    @router.post("/api/terrain-model", tags=["parameters"], response_model=None)
+    @router.post("/api/terrain-model", tags=["parameters"], response_model=None, responses=errors(413, 415, 422))
     async def terrain_model(request: Request) -> dict[str, Any] | JSONResponse:
         """Load a terrain model: JSON ``{"path": "..."}`` (a file on the server) or the file itself
         as the body with ``Content-Type: application/octet-stream``. A bad file keeps the old model."""

@@ -8,7 +8,7 @@ from pathlib import Path
 from fastapi import APIRouter, HTTPException
 
 from server.runtime.interface import RuntimeInterface
-from server.service.bodies import LearningAction, LearningStartBody
+from server.service.bodies import LearningAction, LearningStartBody, errors
 
 
 def router(runtime: RuntimeInterface) -> APIRouter:
@@ -21,7 +21,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         session = getattr(runtime, "learning", None)
         return session.view() if session is not None else {"state": None}
 
-    @router.post("/api/learning/start", tags=["learning"])
+    @router.post("/api/learning/start", tags=["learning"], responses=errors(422))
     async def learning_start(body: LearningStartBody) -> dict:
         """Start a session: the robot stands until it is placed on the first terrain."""
         out = None
@@ -35,7 +35,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, out)
         return {"ok": True, "learning": view}
 
-    @router.post("/api/learning/{action}", tags=["learning"])
+    @router.post("/api/learning/{action}", tags=["learning"], responses=errors(422))
     async def learning_action(action: LearningAction) -> dict:
         """The user's step: ``placed`` (the robot stands on the terrain: walk and record), ``place``
         (sim: put it there), ``repeat`` (discard the round), ``more`` (keep it, another round of the

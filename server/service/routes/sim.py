@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 
 from server.runtime.interface import RuntimeInterface
-from server.service.bodies import FaultBody, PlaceBody, PushBody, ok
+from server.service.bodies import FaultBody, PlaceBody, PushBody, errors, ok
 
 
 def router(runtime: RuntimeInterface) -> APIRouter:
@@ -15,21 +15,21 @@ def router(runtime: RuntimeInterface) -> APIRouter:
         if not runtime.is_sim:
             raise HTTPException(409, detail=f"{what}: only on the simulated robot")
 
-    @router.post("/api/sim/fault", tags=["simulation"])
+    @router.post("/api/sim/fault", tags=["simulation"], responses=errors(409, 422))
     async def sim_fault(body: FaultBody) -> dict:
         """Inject a camera fault (lens_covered, darkness, overexposure, no_frames) or clear (kind null)."""
         sim_only("fault")
         runtime.inject_fault(body.kind, body.seconds)
         return ok("fault", kind=body.kind, seconds=body.seconds)
 
-    @router.post("/api/sim/push", tags=["simulation"])
+    @router.post("/api/sim/push", tags=["simulation"], responses=errors(409, 422))
     async def sim_push(body: PushBody) -> dict:
         """Turn the robot by hand: a yaw disturbance [deg]."""
         sim_only("push")
         runtime.push(body.yaw_deg)
         return ok("push", yaw_deg=body.yaw_deg)
 
-    @router.post("/api/sim/place", tags=["simulation"])
+    @router.post("/api/sim/place", tags=["simulation"], responses=errors(409, 422))
     async def sim_place(body: PlaceBody) -> dict:
         """Put the robot at (x, y) with a heading; must be on the map."""
         sim_only("place")

@@ -13,7 +13,7 @@ from control.fusion import Controller
 from server.robot.interfaces import CameraFault
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Mode
-from server.service.bodies import teleop_limits
+from server.service.bodies import errors, teleop_limits
 
 
 def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
@@ -40,7 +40,12 @@ def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
             "links": links,
         }
 
-    @router.get("/api/camera.jpg", tags=["state"], response_class=Response)
+    @router.get(
+        "/api/camera.jpg",
+        tags=["state"],
+        response_class=Response,
+        responses={200: {"content": {"image/jpeg": {}}}, **errors(404)},
+    )
     def camera_jpeg() -> Response:
         """The latest camera frame as JPEG (404 before the first frame)."""
         import cv2
@@ -75,7 +80,12 @@ def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
         except (WebSocketDisconnect, RuntimeError, ConnectionError):
             return
 
-    @router.get("/api/events", tags=["state"])
+    @router.get(
+        "/api/events",
+        tags=["state"],
+        response_class=StreamingResponse,
+        responses={200: {"content": {"text/event-stream": {}}}, **errors(422)},
+    )
     async def events(request: Request, hz: float | None = Query(None, gt=0)) -> StreamingResponse:
         """Server-sent events: ``data: <status JSON>`` each time the snapshot changed (≤ service.status_hz)."""
         period = _period(hz)
