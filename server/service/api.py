@@ -16,9 +16,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from server.resources import STATIC_DIR
 from server.runtime.interface import RuntimeInterface
@@ -53,6 +55,14 @@ def create_app(
         if detail.startswith("body:") and "json" not in request.headers.get("content-type", ""):
             detail += " (send a JSON body with Content-Type: application/json)"
         return JSONResponse(status_code=422, content={"detail": detail, "errors": errors})
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> Response:
+        if exc.status_code == 400 and exc.detail == "There was an error parsing the body":
+            # FastAPI's answer to a body that is not UTF-8 (or not readable): a 422 naming the body,
+            # as for any other malformed JSON
+            return JSONResponse(status_code=422, content={"detail": "body: invalid JSON: not UTF-8 text"})
+        return await http_exception_handler(request, exc)
 
     @app.exception_handler(ValueError)
     async def _value_error(request: Request, exc: ValueError) -> JSONResponse:

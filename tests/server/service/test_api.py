@@ -288,3 +288,24 @@ def test_info_and_index_show_the_viewer_links_the_service_adds_after_start(rt):
         links["dashboard"] = "http://127.0.0.1:18080"
         assert c.get("/api/info").json()["links"] == {"dashboard": "http://127.0.0.1:18080"}
         assert "http://127.0.0.1:18080" in c.get("/").text
+
+
+def test_a_body_that_is_not_utf8_is_a_422_naming_the_body(client, rt):
+    # found by schemathesis (tests/server/service/test_api_fuzz.py): FastAPI answered 400, undocumented
+    before = _state(rt)
+    r = client.put("/api/mode", content=b"X\xff", headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith("body: invalid JSON"), r.json()
+    assert _state(rt) == before
+
+
+def test_every_4xx_is_documented_with_the_error_body(rt):
+    paths = create_app(rt).openapi()["paths"]
+    for path, ops in paths.items():
+        for method, op in ops.items():
+            for code, resp in op["responses"].items():
+                if code.startswith("4"):
+                    ref = resp["content"]["application/json"]["schema"]["$ref"]
+                    assert ref.endswith("/ErrorBody"), (method, path, code, ref)
+    assert "422" in paths["/api/teleop"]["post"]["responses"]
+    assert {"413", "415", "422"} <= set(paths["/api/terrain-model"]["post"]["responses"])
