@@ -19,7 +19,7 @@ WORKDIR /opt/hexroad
 
 # Pinned dependencies first (a layer that survives code changes); the test-only tools are left out.
 COPY requirements.lock ./
-RUN grep -v -E '^(pytest|pytest-timeout|pytest-xdist|execnet|playwright|ruff|mypy|mypy_extensions|librt|ast-serialize|pathspec)==' requirements.lock > /tmp/runtime.lock \
+RUN grep -v -E '^(pytest|pytest-timeout|pytest-xdist|execnet|playwright|schemathesis|hypothesis|hypothesis-graphql|graphql-core|harfile|jsonschema_rs|pyrate-limiter|sortedcontainers|Werkzeug|MarkupSafe|ruff|mypy|mypy_extensions|librt|ast-serialize|pathspec)==' requirements.lock > /tmp/runtime.lock \
  && pip install -r /tmp/runtime.lock
 
 COPY pyproject.toml README.md ./
