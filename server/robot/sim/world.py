@@ -267,6 +267,8 @@ def read_toml(name_or_path: str | Path, shipped: Path, what: str, error: type[Va
         return tomllib.loads(path.read_text()), path
     except OSError as e:
         raise error(f"{path}: cannot read {what} file: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: malformed TOML: not UTF-8 text (byte {e.start})") from None
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: malformed TOML: {e}") from None
 
