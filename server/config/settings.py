@@ -451,6 +451,8 @@ class Settings(BaseSettings):
             data = tomllib.loads(path.read_text())
         except OSError as e:
             raise ConfigError(f"{path}: cannot read settings file: {e.strerror}") from None
+        except UnicodeDecodeError as e:
+            raise ConfigError(f"{path}: malformed TOML: not UTF-8 text (byte {e.start})") from None
         except tomllib.TOMLDecodeError as e:
             raise ConfigError(f"{path}: malformed TOML: {e}") from None
         del data  # parsed here for the error message; the TOML source below reads it under the environment
