@@ -271,6 +271,8 @@ def read_toml(name_or_path: str | Path, shipped: Path, what: str, error: type[Va
         raise error(f"{path}: malformed TOML: not UTF-8 text (byte {e.start})") from None
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: malformed TOML: {e}") from None
+    except ValueError as e:  # a path the OS cannot take, e.g. with a NUL byte
+        raise error(f"{str(path)!r}: cannot read {what} file: {e}") from None
 
 
 def load_world(name_or_path: str | Path) -> World:
