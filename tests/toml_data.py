@@ -31,23 +31,20 @@ def scalars(words: list[str]) -> st.SearchStrategy[Any]:
 
 def values(words: list[str]) -> st.SearchStrategy[Any]:
     keys = st.sampled_from(words) | _text
-    return st.recursive(
+    # a scalar half the time (st.recursive alone draws containers nearly always)
+    return scalars(words) | st.recursive(
         scalars(words),
         lambda c: st.lists(c, max_size=4) | st.dictionaries(keys, c, max_size=4),
         max_leaves=10,
     )
 
 
-def _slots(doc: Any, out: list[tuple[Any, Any]]) -> list[tuple[Any, Any]]:
-    """Every (container, key or index) in ``doc``."""
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            out.append((doc, k))
-            _slots(v, out)
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            out.append((doc, i))
-            _slots(v, out)
+def _slots(doc: Any, out: list[tuple[Any, Any, int]], depth: int = 0) -> list[tuple[Any, Any, int]]:
+    """Every (container, key or index, depth) in ``doc``."""
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for k, v in items:
+        out.append((doc, k, depth))
+        _slots(v, out, depth + 1)
     return out
 
 
@@ -56,7 +53,9 @@ def mutated(draw: st.DrawFn, base: dict, words: list[str]) -> dict:
     """``base`` with one to four random changes: a value replaced, a key or item removed, one added."""
     doc = copy.deepcopy(base)
     for _ in range(draw(st.integers(1, 4))):
-        slots = _slots(doc, [])
+        # shallow places as often as deep ones: long arrays would otherwise take nearly every change
+        depth = draw(st.integers(0, 3))
+        slots = [(c, k) for c, k, d in _slots(doc, []) if d <= depth]
         containers = [doc] + [c[k] for c, k in slots if isinstance(c[k], (dict, list))]
         op = draw(st.sampled_from(["set", "set", "delete", "add"]))
         if op in ("set", "delete") and slots:
@@ -102,3 +101,13 @@ def _value(v: Any) -> str:
 def to_toml(doc: dict) -> str:
     """``doc`` as TOML: one ``key = value`` line per top-level key, tables inline; None left out."""
     return "".join(f"{_str(str(k))} = {_value(v)}\n" for k, v in doc.items() if v is not None)
+
+
+@st.composite
+def one_field(draw: st.DrawFn, base: dict, words: list[str]) -> dict:
+    """``base`` with one top-level field (or a field of a top-level table) set to a random value."""
+    doc = copy.deepcopy(base)
+    slots = [(c, k) for c, k, d in _slots(doc, []) if d <= 1 and isinstance(c, dict)]
+    c, k = draw(st.sampled_from(slots))
+    c[k] = draw(values(words))
+    return doc

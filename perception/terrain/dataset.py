@@ -142,6 +142,8 @@ def decode_line(line: str, where: str = "record") -> CycleRecord:
     try:
         joints = tuple(int(j) for j in d["joints"])
         t = np.asarray(d["t"], dtype=float)
+        if t.ndim != 1:
+            raise DatasetError(f"{where}: t: expected a list of sample times, got shape {t.shape}")
         phase = np.asarray(d["phase"], dtype=np.int64)
         goal = np.asarray(d["goal"], dtype=float)
         present = np.asarray([[np.nan if v is None else v for v in row] for row in d["present"]], dtype=float)
@@ -162,7 +164,9 @@ def decode_line(line: str, where: str = "record") -> CycleRecord:
         )
     except KeyError as e:
         raise DatasetError(f"{where}: missing field {e.args[0]!r}") from None
-    except (TypeError, ValueError) as e:
+    except DatasetError:
+        raise
+    except (TypeError, ValueError, OverflowError) as e:  # OverflowError: int(inf), a phase beyond int64
         raise DatasetError(f"{where}: malformed field ({e})") from None
     n, nj = t.shape[0], len(joints)
     if t.ndim != 1 or phase.shape != (n,) or goal.shape != (n, nj) or present.shape != (n, nj):
