@@ -11,6 +11,7 @@ import asyncio
 
 from server.service.bench import run_bench
 from server.service.serve import serve, settings_and_runtime
+from server.service.soak import run_soak
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -59,6 +60,23 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     b.add_argument("--no-rerun", action="store_true", help="without the rerun logger and its gRPC server")
     b.add_argument("--json", action="store_true", help="print JSON")
     b.set_defaults(func=run_bench)
+
+    k = bench.add_parser(
+        "soak",
+        help="the live service under load and faults for a stated time: crashes, lost commands, RSS, stop time",
+        description=(
+            "Run the live service (half the time simulated, half behind the emulated AX-12A bus) with dashboard "
+            "clients, REST polling and commands, camera faults, pushes and bus faults; report crashes, commands "
+            "sent/refused/lost, RSS growth, tick lateness p99, stop time and the safe state after each bus fault."
+        ),
+    )
+    k.add_argument("--world", help="shipped world name or a world TOML file (default: service.world)")
+    k.add_argument("--seed", type=int, help="simulator seed (default: sim.seed)")
+    k.add_argument("--seconds", type=float, default=600.0, help="soak time [s], both phases (default 600)")
+    k.add_argument("--clients", type=int, default=3, help="dashboard (viser websocket) clients (default 3)")
+    k.add_argument("--hz", type=float, default=20.0, help="REST polling and command rate [Hz] (default 20)")
+    k.add_argument("--json", action="store_true", help="print JSON")
+    k.set_defaults(func=run_soak)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
