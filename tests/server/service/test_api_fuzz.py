@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import copy
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,8 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
 STEP_S = 0.1
 #: Left out: an endless server-sent event stream.
 EXCLUDED = {("GET", "/api/events")}
+#: Examples per operation (stateless) and sequences (stateful); HEXROAD_FUZZ_SCALE=10 for a longer hunt.
+SCALE = float(os.environ.get("HEXROAD_FUZZ_SCALE", "1"))
 
 #: Links for the stateful run: which call may follow which (OpenAPI links, added to the app's
 #: schema here; the API has no resource ids to pass along, so the links carry no parameters).
@@ -122,7 +125,7 @@ def test_every_operation_answers_as_documented(method: str, path: str, api_schem
 
     @given(case=operation.as_strategy(GenerationMode.POSITIVE) | operation.as_strategy(GenerationMode.NEGATIVE))
     @settings(
-        max_examples=20,
+        max_examples=int(20 * SCALE),
         deadline=None,
         derandomize=True,
         database=None,
@@ -153,7 +156,7 @@ def test_sequences_of_operations_answer_as_documented(sim: Sim) -> None:
     before = sim.requests
     Workflow.run(
         settings=settings(
-            max_examples=12,
+            max_examples=int(12 * SCALE),
             stateful_step_count=8,
             deadline=None,
             derandomize=True,
