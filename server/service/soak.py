@@ -312,6 +312,10 @@ def run_soak(args: argparse.Namespace) -> int:
     """`hexroad bench soak`: prints the report (``--json``: JSON); exit status 1 on a crash or a lost command."""
     if not args.seconds > 0:
         raise ValueError(f"--seconds must be positive, got {args.seconds}")
+    if not 1 <= args.hz <= 200:
+        raise ValueError(f"--hz must be in 1..200, got {args.hz}")
+    if args.clients < 0:
+        raise ValueError(f"--clients must be 0 or more, got {args.clients}")
     tally = Tally()
     _phases(args, tally)
     result = _report(tally, args)
