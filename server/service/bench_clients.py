@@ -33,7 +33,7 @@ async def poller(lat):
         period = 1.0 / hz
         nxt = time.monotonic()
         end = nxt + seconds
-        while nxt < end:
+        while nxt < end and time.monotonic() < end:  # behind schedule under load: still stop on time
             t0 = time.perf_counter()
             r = await c.get("/api/status")
             r.raise_for_status()

@@ -142,6 +142,8 @@ async def _drive(rt: Any, links: dict[str, str], seconds: float, hz: float, tall
     lim = settings.gait.params().limits()
     tally.tick_ms = 1000.0 / rt.snapshot().loops["gait"].target_hz
     async with httpx2.AsyncClient(base_url=links["rest"], timeout=5.0) as http:
+        if emu is not None:  # servos a loaded machine's emulator answered late at the start: probe again
+            rt.backend.clear_faults()
         await _command(http, tally, "PUT", "/api/mode", {"mode": Mode.TELEOP.value})
         t_start = time.monotonic()
         period = 1.0 / hz
@@ -207,9 +209,10 @@ async def _phase(rt: Any, seconds: float, args: argparse.Namespace, tally: Tally
         finally:
             try:
                 out, err = await asyncio.wait_for(clients.communicate(), 30.0)
-            except BaseException:
+            except TimeoutError:
                 clients.kill()
-                raise
+                out, err = await clients.communicate()
+                tally.errors.append("clients: still running 30 s after the phase; killed")
             finally:
                 rt.close()  # the runtime ends, and with it serve()
         if clients.returncode == 0 and out.strip():
