@@ -38,6 +38,8 @@ from server.service.bench import _viser_version
 from server.service.serve import serve
 
 WARMUP_S = 3.0
+#: How long a stop may take to show in the snapshot before it counts as not halted.
+STOP_WAIT_S = 5.0
 BUS_FAULTS = ("timeouts", "checksum_errors", "servo_stops_answering", "overload")
 
 
@@ -61,6 +63,25 @@ class Tally:
     clients: list[dict[str, Any]] = field(default_factory=list)
     tick_ms: float = 0.0
     errors: list[str] = field(default_factory=list)
+    phases: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def mark(self) -> tuple[int, int, int, int]:
+        return len(self.late_ms), len(self.stops_ms), len(self.rss_mb), self.sent
+
+    def summarise(self, name: str, since: tuple[int, int, int, int]) -> None:
+        """The figures of one phase: the lists' entries since ``since`` (a ``mark()``)."""
+        late = np.asarray(self.late_ms[since[0] :] or [0.0])
+        stops = self.stops_ms[since[1] :]
+        rss = self.rss_mb[since[2] :] or [0.0]
+        self.phases[name] = {
+            "tick_lateness_p50_ms": round(float(np.percentile(late, 50)), 3),
+            "tick_lateness_p99_ms": round(float(np.percentile(late, 99)), 3),
+            "stops": len(stops),
+            "stops_halted": sum(bool(np.isfinite(x)) for x in stops),
+            "rss_start_mb": round(rss[0], 1),
+            "rss_end_mb": round(rss[-1], 1),
+            "commands_sent": self.sent - since[3],
+        }
 
 
 async def _command(http: httpx2.AsyncClient, tally: Tally, method: str, url: str, body: dict | None = None) -> int:
@@ -87,7 +108,7 @@ async def _stop_and_time(http: httpx2.AsyncClient, rt: Any, tally: Tally) -> Non
     t0 = time.perf_counter()
     await _command(http, tally, "POST", "/api/stop")
     ticks0 = rt.snapshot().loops["gait"].ticks
-    end = t0 + 2.0
+    end = t0 + STOP_WAIT_S
     while time.perf_counter() < end:
         snap = rt.snapshot()
         if not snap.running:
@@ -220,6 +241,7 @@ async def _phase(rt: Any, seconds: float, args: argparse.Namespace, tally: Tally
         else:
             tally.errors.append(f"clients: {err.decode()[-300:]}")
 
+    since = tally.mark()
     task = asyncio.create_task(drive())
     try:
         await serve(
@@ -243,6 +265,7 @@ async def _phase(rt: Any, seconds: float, args: argparse.Namespace, tally: Tally
     if task.done() and not task.cancelled() and task.exception():
         tally.crashes += 1
         tally.errors.append(f"driver: {task.exception()!r}")
+    tally.summarise("sim" if emu is None else "emulated_bus", since)
 
 
 def _phases(args: argparse.Namespace, tally: Tally) -> None:
@@ -297,6 +320,7 @@ def _report(tally: Tally, args: argparse.Namespace) -> dict[str, Any]:
         "camera_faults": tally.camera_faults,
         "pushes": tally.pushes,
         "bus_faults": tally.bus_faults,
+        "phases": tally.phases,
         "dashboard_clients": args.clients,
         "dashboard_bytes_per_client": [c.get("bytes_per_client") for c in tally.clients],
         "rest_polls": sum(int(c.get("polls") or 0) for c in tally.clients),
