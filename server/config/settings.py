@@ -568,5 +568,5 @@ def _validated(make: Any, where: str) -> Settings:
         return make()
     except ValidationError as e:
         err = e.errors()[0]
-        field = ".".join(str(p) for p in err["loc"])
+        field = ".".join(str(p) or '""' for p in err["loc"]) or "(the file)"  # an empty TOML key is shown as ""
         raise ConfigError(f"{where}: {field}: {err['msg']}") from None

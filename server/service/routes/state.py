@@ -45,7 +45,7 @@ def router(runtime: RuntimeInterface, links: dict[str, str]) -> APIRouter:
         "/api/camera.jpg",
         tags=["state"],
         response_class=Response,
-        responses={200: {"content": {"image/jpeg": {}}}, **errors(404)},
+        responses={200: {"content": {"image/jpeg": {}}}, **errors(404, 422)},
     )
     def camera_jpeg(
         overlay: bool = Query(False, description="draw the road mask, path and steering on it"),
