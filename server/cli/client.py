@@ -14,10 +14,8 @@ import urllib.error
 import urllib.request
 from typing import Any
 
-from server.config.settings import ServiceSettings, Settings
-
-#: The environment variable of the service's token (the settings' service.token).
-TOKEN_ENV = "HEXROAD_SERVICE__TOKEN"
+from server.config.settings import Settings
+from server.service.client import TOKEN_ENV, auth_headers, client_token
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -37,21 +35,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the answer (default 5)")
 
 
-def _service_settings() -> ServiceSettings:
-    """The settings' service section. A settings model without ``service.token`` (it comes with the
-    service's auth) would refuse the token's variable as an unknown field: it is left out then."""
-    if "token" in ServiceSettings.model_fields or TOKEN_ENV not in os.environ:
-        return Settings.load(os.environ.get("HEXROAD_CONFIG")).service
-    token = os.environ.pop(TOKEN_ENV)
-    try:
-        return Settings.load(os.environ.get("HEXROAD_CONFIG")).service
-    finally:
-        os.environ[TOKEN_ENV] = token
-
-
 def base_url(args: argparse.Namespace) -> str:
     """``http://host:port`` of the service the arguments (or the settings) name."""
-    s = _service_settings() if args.host is None or args.port is None else None
+    s = Settings.load(os.environ.get("HEXROAD_CONFIG")).service if args.host is None or args.port is None else None
     host = args.host or (s.host if s else "127.0.0.1")
     port = args.port if args.port is not None else (s.port if s else 8000)
     return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
@@ -60,10 +46,7 @@ def base_url(args: argparse.Namespace) -> str:
 def request(args: argparse.Namespace, method: str, path: str) -> dict[str, Any]:
     """``method path`` on the service; its JSON answer, or OSError/ValueError as one line."""
     url = base_url(args) + path
-    headers = {"Accept": "application/json"}
-    token = args.token or os.environ.get(TOKEN_ENV)
-    if token:
-        headers["Authorization"] = f"Bearer {token}"
+    headers = {"Accept": "application/json", **auth_headers(client_token(args.token))}
     req = urllib.request.Request(url, method=method, headers=headers, data=b"" if method == "POST" else None)
     try:
         with urllib.request.urlopen(req, timeout=args.timeout) as r:

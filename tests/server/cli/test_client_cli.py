@@ -22,7 +22,7 @@ from server.cli.main import main
 from server.service.api import create_app
 
 ROOT = Path(__file__).resolve().parents[3]
-TOKEN = "s3cret-token"
+TOKEN = "s3cret-token-0123456789"  # service.token: at least 16 characters
 
 
 def _free_port() -> int:
