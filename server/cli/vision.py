@@ -187,12 +187,15 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     theta, _ = calibrate_theta(rgb)
     calibrate_ms = (time.perf_counter() - t0) * 1e3
 
+    cpu_fps: dict[str, float] = {}
+
     def rate(method: str) -> float:
         vis = Vision(vs, s.quality, theta_deg=theta)  # a fresh stream: colour learns on its first frame
         vis.process(rgb, method)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for k in range(frames):
             vis.process(stream[k % len(stream)], method)
+        cpu_fps[method] = round(frames / max(time.process_time() - c, 1e-9), 1)
         return frames / (time.perf_counter() - t)
 
     fps = {"colour": rate("colour"), "intrinsic": rate("intrinsic")}
@@ -234,6 +237,7 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         "frames": frames,
         "threads": cv2.getNumThreads(),
         "fps": {k: round(v, 1) for k, v in fps.items()},
+        "cpu_fps": cpu_fps,  # frames per CPU second of this process: what a busy shared machine hides in fps
         "colour_refresh_frames": vs.colour_refresh_frames,
         "stages_ms": {k: round(v, 4) for k, v in stages.items()},
         "calibrate_ms": round(calibrate_ms, 1),

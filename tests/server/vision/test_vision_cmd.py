@@ -101,7 +101,7 @@ def test_calibrate_quality_writes_a_loadable_model(images, tmp_path, capsys):
 def test_bench_vision_json(capsys):
     assert main(["bench", "vision", "--width", "64", "--height", "48", "--frames", "3", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert set(r["fps"]) == {"colour", "intrinsic"} and all(v > 0 for v in r["fps"].values())
+    assert set(r["fps"]) == set(r["cpu_fps"]) == {"colour", "intrinsic"} and all(v > 0 for v in r["fps"].values())
     assert {"blur", "invariant", "threshold", "open_contours", "path", "colour_learn", "quality"} <= set(r["stages_ms"])
     assert r["colour_refresh_frames"] == 10
     assert r["calibrate_ms"] > 0 and r["threads"] == 1
