@@ -167,7 +167,8 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     """Frames/s of exactly the runtime's vision tick, ``Vision.process`` (frame -> mask -> path ->
     (ω, v) -> image quality q; intrinsic also equalises the invariant for the viewers; colour
     relearns its table every ``vision.colour_refresh_frames``), over a stream of synthetic
-    two-illuminant frames, cv2 single-threaded; then each stage alone."""
+    two-illuminant frames, cv2 single-threaded (``fps`` wall clock, ``cpu_fps`` per CPU second);
+    then each stage alone (``stages_ms``: CPU time per call)."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.image import bottom_centre
@@ -207,12 +208,12 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     stages: dict[str, float] = {}
     repeats = max(20, frames // 3)
 
-    def stage(name, f, n=repeats):
+    def stage(name, f, n=repeats):  # CPU time of the process per call [ms]
         out = f()
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(n):
             f()
-        stages[name] = (time.perf_counter() - t) / n * 1e3
+        stages[name] = (time.process_time() - t) / n * 1e3
         return out
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
