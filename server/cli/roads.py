@@ -52,6 +52,7 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     b.add_argument("--out", type=Path, default=Path("results/roads.jsonl"), help="JSON-lines results, resumed")
     b.add_argument("--plots", type=Path, default=Path("results/roads"), help="folder for one Fig. 5.12 per scenario")
     b.add_argument("--no-plots", action="store_true", help="draw no pictures")
+    b.add_argument("--no-run", action="store_true", help="run nothing: the table of the runs already in --out")
     b.add_argument("--json", action="store_true", help="print one JSON object (table, counts, wall time)")
     b.set_defaults(func=run_roads)
 
@@ -111,18 +112,22 @@ def run_roads(args: argparse.Namespace) -> int:
         bar.set_postfix_str(f"{row['scenario']} {row['controller']} seed {row['seed']}: on {row['on_road_fraction']}")
 
     try:
-        ran, skipped = run_all(specs, args.out, workers=args.workers, address=args.address, on_done=done)
+        if args.no_run:
+            skipped = initial
+        else:
+            ran, skipped = run_all(specs, args.out, workers=args.workers, address=args.address, on_done=done)
     finally:
         bar.close()
     wall = time.perf_counter() - wall0
     by_key: dict[tuple, dict] = {}
     for r in read_rows(args.out):  # the first row of each requested run
         by_key.setdefault(row_key(r), r)
-    rows = [by_key[s.key] for s in specs if s.key in by_key]
+    rows = [{**by_key[s.key], "grid": s.grid} for s in specs if s.key in by_key]  # labelled as asked
     summary = summarise(rows)
     plots = [] if args.no_plots else draw(rows, args.plots)
     result = {
         "runs": len(specs),
+        "missing": len(specs) - len(rows),
         "ran": ran,
         "skipped": skipped,
         "wall_s": round(wall, 1),

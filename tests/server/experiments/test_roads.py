@@ -107,3 +107,9 @@ def test_rows_equal_sim_follow_and_a_rerun_skips_the_finished_runs(tmp_path, cap
     again = json.loads(capsys.readouterr().out)
     assert (again["ran"], again["skipped"]) == (0, 2) and again["table"] == first["table"]
     assert [row_key(r) for r in read_rows(out)] == [row_key(r) for r in rows]
+
+    # the default value asked for by --grid is the same run, labelled as asked; --no-run runs nothing
+    assert main([*argv, "--seeds", "3,4", "--grid", "fusion.confirm_cycles=2", "--no-run"]) == 0
+    grid = json.loads(capsys.readouterr().out)
+    assert (grid["runs"], grid["ran"], grid["missing"]) == (4, 0, 2)
+    assert [g["grid"] for g in grid["table"]] == ["fusion.confirm_cycles=2"] * 2
