@@ -167,7 +167,8 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     """Frames/s of exactly the runtime's vision tick, ``Vision.process`` (frame -> mask -> path ->
     (ω, v) -> image quality q; intrinsic also equalises the invariant for the viewers; colour
     relearns its table every ``vision.colour_refresh_frames``), over a stream of synthetic
-    two-illuminant frames, cv2 single-threaded; then each stage alone."""
+    two-illuminant frames, cv2 single-threaded (``fps`` wall clock, ``cpu_fps`` per CPU second);
+    then each stage alone (``stages_ms``: CPU time per call)."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.image import bottom_centre
@@ -187,12 +188,15 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     theta, _ = calibrate_theta(rgb)
     calibrate_ms = (time.perf_counter() - t0) * 1e3
 
+    cpu_fps: dict[str, float] = {}
+
     def rate(method: str) -> float:
         vis = Vision(vs, s.quality, theta_deg=theta)  # a fresh stream: colour learns on its first frame
         vis.process(rgb, method)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for k in range(frames):
             vis.process(stream[k % len(stream)], method)
+        cpu_fps[method] = round(frames / max(time.process_time() - c, 1e-9), 1)
         return frames / (time.perf_counter() - t)
 
     fps = {"colour": rate("colour"), "intrinsic": rate("intrinsic")}
@@ -204,12 +208,12 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     stages: dict[str, float] = {}
     repeats = max(20, frames // 3)
 
-    def stage(name, f, n=repeats):
+    def stage(name, f, n=repeats):  # CPU time of the process per call [ms]
         out = f()
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(n):
             f()
-        stages[name] = (time.perf_counter() - t) / n * 1e3
+        stages[name] = (time.process_time() - t) / n * 1e3
         return out
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
@@ -234,6 +238,7 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         "frames": frames,
         "threads": cv2.getNumThreads(),
         "fps": {k: round(v, 1) for k, v in fps.items()},
+        "cpu_fps": cpu_fps,  # frames per CPU second of this process: what a busy shared machine hides in fps
         "colour_refresh_frames": vs.colour_refresh_frames,
         "stages_ms": {k: round(v, 4) for k, v in stages.items()},
         "calibrate_ms": round(calibrate_ms, 1),
