@@ -23,6 +23,10 @@ import itertools
 import time
 from collections.abc import Callable
 
+#: Lateness (in ticks) beyond which an elastic clock holds robot time back (below it the next
+#: deadline catches up: a sleep's jitter does not slow the simulated world).
+ELASTIC_SLACK = 0.5
+
 
 class Clock(abc.ABC):
     lockstep: bool = False
@@ -39,6 +43,17 @@ class Clock(abc.ABC):
     def hold(self, t: float) -> float:
         """Hold robot time back to ``t`` (elastic clocks only); the seconds held."""
         return 0.0
+
+    def start_tick(self, deadline: float, period: float) -> tuple[float, float]:
+        """(robot time of the tick due at ``deadline``, how late it starts [s]). Elastic (the simulator,
+        live): more than ``ELASTIC_SLACK`` periods late, robot time is held back to the deadline, and
+        the tick is on the grid the physics was stepped to, as in lockstep; otherwise it is now."""
+        if self.lockstep:
+            return self.now(), 0.0
+        late = self.now() - deadline
+        if self.elastic and late > period * ELASTIC_SLACK:
+            self.hold(deadline)
+        return (deadline if self.elastic else self.now()), late
 
     def register(self) -> None:  # noqa: B027 - a no-op unless the clock waits for its loops
         """A loop joins (lockstep: time waits for it)."""

@@ -43,10 +43,6 @@ from server.runtime.snapshot import TRACK_POINTS, Mode, Snapshot, TrackPoint, Vi
 from server.runtime.wizard import WizardLink
 from server.vision.facade import Vision
 
-#: Lateness (in gait ticks) beyond which an elastic clock holds robot time back (below it the next
-#: deadline catches up: a sleep's jitter does not slow the simulated world).
-ELASTIC_SLACK = 0.5
-
 
 class Loops:
     """The runtime's state and its loops; :class:`server.runtime.supervisor.Runtime` adds the commands."""
@@ -164,14 +160,9 @@ class Loops:
         meter = self.meters["gait"]
         try:
             while not self._done():
-                deadline = k * dt
-                late = 0.0 if clock.lockstep else clock.now() - deadline
-                if clock.elastic and late > dt * ELASTIC_SLACK:
-                    clock.hold(deadline)  # the simulated world waits for its gait
+                t, late = clock.start_tick(k * dt, dt)  # elastic: the simulated world waits for its gait
                 meter.tick(clock.now(), late)
-                # Elastic (the simulator, live): the tick is on the grid the physics was stepped to,
-                # as in lockstep; the real robot's tick is when it runs.
-                await self._gait_tick(deadline if clock.elastic else clock.now())
+                await self._gait_tick(t)
                 k = k + 1 if clock.elastic else next_tick(k, dt, clock)
                 if self.backend.steps_physics and not clock.lockstep:
                     await asyncio.to_thread(self.backend.advance_to, k * dt)

@@ -85,6 +85,7 @@ def test_a_torn_last_line_is_skipped_and_the_next_row_starts_a_line_of_its_own(t
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray at a time (tests/server/terrain/test_rebuild.py)
 def test_rows_equal_sim_follow_and_a_rerun_skips_the_finished_runs(tmp_path, capsys):
     out = tmp_path / "roads.jsonl"
     argv = ["bench", "roads", "--scenarios", "lid", "--controllers", "tactile,visual", "--seeds", "3"]
