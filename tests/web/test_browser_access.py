@@ -18,6 +18,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from live_service import wait_for as _wait
 
 pytestmark = [pytest.mark.browser, pytest.mark.xdist_group("browser-access")]
 
@@ -30,17 +31,6 @@ TOKEN = "browser-access-token-0123456789"
 def _status(rest: str) -> dict:
     with urllib.request.urlopen(f"{rest}/api/status", timeout=10) as r:  # open without the token
         return json.loads(r.read())
-
-
-def _wait(pred, timeout: float, what: str, period: float = 0.25):
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = pred()
-        if last:
-            return last
-        time.sleep(period)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,6 @@ web viewer) outliving the service, on SIGTERM or kill -9."""
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import re
 import signal
@@ -20,32 +19,10 @@ from pathlib import Path
 
 import psutil
 import pytest
-
-from server.service.client import auth_headers, client_token
+from live_service import rest as _req
+from live_service import wait_for as _wait
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def _req(method: str, url: str, body: dict | None = None) -> tuple[int, dict]:
-    """The REST call; with HEXROAD_SERVICE__TOKEN set (the service's token) it is sent as the bearer."""
-    data = None if body is None else json.dumps(body).encode()
-    headers = {"Content-Type": "application/json", **auth_headers(client_token())}
-    req = urllib.request.Request(url, data=data, method=method, headers=headers)
-    try:
-        with urllib.request.urlopen(req, timeout=10) as r:
-            return r.status, json.loads(r.read())
-    except urllib.error.HTTPError as e:
-        return e.code, json.loads(e.read())
-
-
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.25)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def test_serve_start_status_stop_bad_input_sigterm(tmp_path):

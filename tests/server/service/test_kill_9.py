@@ -12,35 +12,16 @@ import signal
 import subprocess
 import sys
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
+
+from live_service import rest as _req
+from live_service import wait_for as _wait
 
 from server.terrain.dataset import read_dataset
 
 ROOT = Path(__file__).resolve().parents[3]
 ENV = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
 RERUN = str(Path(sys.executable).parent / "rerun")
-
-
-def _req(method: str, url: str, body: dict | None = None) -> tuple[int, dict]:
-    data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
-    try:
-        with urllib.request.urlopen(req, timeout=10) as r:
-            return r.status, json.loads(r.read())
-    except urllib.error.HTTPError as e:
-        return e.code, json.loads(e.read())
-
-
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _serve(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, str]:
