@@ -270,3 +270,41 @@ def test_teleop_page_shows_the_camera_with_mask_and_path(service, browser):
         _wait(lambda: (s := page.evaluate(shown)) and s != first, 60, "a new camera image")
     finally:
         page.close()
+
+
+def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, browser):
+    """Issue 17: a push or a placement froze the service (the simulator replayed its uptime in one
+    physics call); the teleop page's status stream must keep arriving: no gap over 0.5 s, or over
+    twice the longest gap of the same page walking undisturbed (a loaded machine)."""
+    rest = service["rest"]
+    _post(f"{rest}/api/start")
+    _wait(lambda: _get(f"{rest}/api/status")["running"], 30, "walking")
+    page = browser.new_page()
+    page.add_init_script(
+        """(() => { const W = window.WebSocket; window.__arrivals = [];
+             window.WebSocket = function (...a) { const ws = new W(...a);
+               ws.addEventListener('message', () => window.__arrivals.push(performance.now())); return ws; };
+             window.WebSocket.prototype = W.prototype; })();"""
+    )
+
+    def longest_gap(seconds: float) -> float:
+        start = page.evaluate("window.__arrivals.length")
+        time.sleep(seconds)
+        t = page.evaluate(f"window.__arrivals.slice({max(start - 1, 0)})")
+        assert len(t) > 3, "the status stream stopped"
+        return float(np.diff(t).max()) / 1000.0
+
+    try:
+        page.goto(f"{rest}/teleop", wait_until="load")
+        _wait(lambda: page.locator("#conn").inner_text() == "connected", 30, "the status stream")
+        baseline = longest_gap(3.0)
+        pose = _get(f"{rest}/api/status")["pose"]
+        _post(f"{rest}/api/sim/push", {"yaw_deg": 20})
+        after_push = longest_gap(3.0)
+        _post(f"{rest}/api/sim/place", {"x": pose["x"], "y": pose["y"], "heading_deg": 0})
+        after_place = longest_gap(3.0)
+        bound = max(0.5, 2 * baseline)
+        assert after_push <= bound and after_place <= bound, (after_push, after_place, baseline)
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")
