@@ -99,7 +99,7 @@ def test_write_of_id_and_reset():
 
 def test_eeprom_lock_refuses_eeprom_writes():
     with BusEmulator(ids=(1,)) as e:
-        port = AX12Port(e.device, timeout_s=0.005)
+        port = AX12Port(e.device, timeout_s=0.1)  # a late error reply must not pass for a lost one
         port.write(1, ax.LOCK, bytes([1]))
         with pytest.raises(Exception, match="instruction"):
             port.write(1, ax.RETURN_DELAY_TIME, bytes([0]))
