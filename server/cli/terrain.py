@@ -26,8 +26,8 @@ from perception.terrain.classes import ClassMap
 from perception.terrain.features import FEATURE_VERSION, CycleWindow, cycle_features
 from perception.terrain.report import accuracy_by_turn, build_report, confusion_png, turn_table_text
 from server.config.settings import Settings
-from server.terrain.dataset import default_model_path, load_features, load_model, quantize_support_vectors
-from server.terrain.training import save_result, train_dataset
+from server.terrain.dataset import default_model_path, load_features, load_model
+from server.terrain.training import quantize_result, save_result, train_dataset
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
@@ -94,12 +94,9 @@ def run_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         on_skipped=lambda s: print(f"hexroad: warning: {s}", file=sys.stderr),
     )
-    model, report = res.model, res.report
+    report = res.report
     if args.quantize_bits is not None:
-        x = res.x
-        before = model.predict_sub(x)
-        quantize_support_vectors(model, args.quantize_bits)
-        model.metadata["quantized_training_agreement"] = float(np.mean(model.predict_sub(x) == before))
+        quantize_result(res, args.quantize_bits)
     save_result(res, args.out, args.png)
     result: dict = {
         "model": str(args.out),

@@ -30,6 +30,13 @@ def _viser_version() -> str:
         return ""
 
 
+def child_result(returncode: int | None, out: bytes, err: bytes) -> dict[str, Any]:
+    """The last JSON line a bench child printed, or {"error": the end of its stderr}."""
+    if returncode == 0 and out.strip():
+        return dict(json.loads(out.decode().strip().splitlines()[-1]))
+    return {"error": err.decode()[-500:]}
+
+
 def classification_figures(rows: list[CycleRow]) -> dict[str, Any]:
     """How the live classifier did on the cycles walked on the road: of the classified cycles whose
     ground truth (Eq. 4.1) is On, the fraction predicted On (lockstep: ~1 on a straight road)."""
@@ -107,16 +114,8 @@ def run_bench(args: argparse.Namespace) -> int:
             cpu_s = time.process_time() - cpu0
             if browsers is not None:
                 b_out, b_err = await browsers.communicate()
-                result["browsers"] = (
-                    json.loads(b_out.decode().strip().splitlines()[-1])
-                    if browsers.returncode == 0 and b_out.strip()
-                    else {"error": b_err.decode()[-500:]}
-                )
-            client = (
-                json.loads(out.decode().strip().splitlines()[-1])
-                if proc.returncode == 0 and out.strip()
-                else {"error": err.decode()[-500:]}
-            )
+                result["browsers"] = child_result(browsers.returncode, b_out, b_err)
+            client = child_result(proc.returncode, out, err)
             last = rt.snapshot().loops["gait"]
             n = last.ticks - base.ticks
             meter = rt.meters["gait"]  # per-tick lateness of exactly the measured ticks

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from server.config.settings import Settings
 
 #: (seed, labelled cycles) of each world's sessions: 250 cycles a world.
@@ -121,14 +119,9 @@ def missing(all_sessions: list[Session], data: Path) -> list[Session]:
 
 def train_model(data: Path, out: Path, settings: Settings, *, bits: int = QUANTIZE_BITS) -> dict[str, Any]:
     """Train on every file of ``data`` with the two-fold report, quantise, save to ``out``; the figures."""
-    from server.terrain.dataset import quantize_support_vectors
-    from server.terrain.training import save_result, train_dataset
+    from server.terrain.training import quantize_result, save_result, train_dataset
 
-    res = train_dataset(data, settings, cv=2, seed=0)
-    before = res.model.predict_sub(res.x)
-    quantize_support_vectors(res.model, bits)
-    res.model.metadata["support_vectors_quantized_bits"] = bits
-    res.model.metadata["quantized_training_agreement"] = float(np.mean(res.model.predict_sub(res.x) == before))
+    res = quantize_result(train_dataset(data, settings, cv=2, seed=0), bits)
     res.model.metadata["recipe"] = "hexroad bench terrain-model"
     save_result(res, out)
     figures: dict[str, Any] = {"model": str(out), "n_cycles": res.n_cycles, **res.files}

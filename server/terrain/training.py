@@ -17,7 +17,7 @@ from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import TerrainModel, TrainingError, cross_validate, train
 from perception.terrain.report import ClassificationReport, confusion_png
 from server.config.settings import Settings
-from server.terrain.dataset import load_features, save_model
+from server.terrain.dataset import load_features, quantize_support_vectors, save_model
 
 
 @dataclass
@@ -77,6 +77,18 @@ def train_dataset(
             hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
         raise ValueError(f"{dataset}: {e}{hint}") from None
     return TrainResult(model, report, int(x.shape[0]), skipped, x=x)
+
+
+def quantize_result(result: TrainResult, bits: int) -> TrainResult:
+    """Quantise the model's support vectors (server.terrain.dataset.quantize_support_vectors) and
+    record in its metadata the fraction of training predictions that stayed the same."""
+    import numpy as np
+
+    before = result.model.predict_sub(result.x)
+    quantize_support_vectors(result.model, bits)
+    agreement = float(np.mean(result.model.predict_sub(result.x) == before))
+    result.model.metadata["quantized_training_agreement"] = agreement
+    return result
 
 
 def save_result(result: TrainResult, out: str | Path, png: str | Path | None = None) -> TrainResult:
