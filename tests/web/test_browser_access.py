@@ -133,9 +133,13 @@ def test_dashboard_through_the_proxy_with_the_token_and_its_cookie(service, brow
         # A DOM click on the button (React's onClick): on a loaded box Playwright's pointer click can
         # wait for ever to scroll a page whose renderer is busy drawing; tests/web/test_browser.py
         # clicks with the pointer.
+        _wait(lambda: page.get_by_role("button", name="Start").is_enabled(), 30, "Start enabled")
         page.get_by_role("button", name="Start").dispatch_event("click", timeout=60_000)
         st = _wait(lambda: (s := _status(rest))["running"] and s, 30, "running after Start")
         assert st["mode"] == "autonomous"
+        # the dashboard enables Stop once it has seen the robot running (web/control_state.py): a click
+        # on the still-disabled button does nothing
+        _wait(lambda: page.get_by_role("button", name="Stop").is_enabled(), 30, "Stop enabled")
         page.get_by_role("button", name="Stop").dispatch_event("click", timeout=60_000)
         _wait(lambda: not _status(rest)["running"], 30, "stopped after Stop")
         # the cookie lets the teleop page and its status stream in, without ?token=
