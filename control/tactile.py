@@ -47,6 +47,7 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from control.escape import EscapeConfig
 from control.params import param
 from perception.terrain.classes import TerrainClass
 
@@ -73,6 +74,33 @@ class TactileParams:
         ge=0,
         le=10,
     )
+    escape_turn: float = param(
+        1.0,
+        "Turn while a border or Off is felt, a fraction of the gait's full turn rate; 0 = the seed's law alone [-] "
+        "(hexroad's escape and realign, control/escape.py)",
+        ge=0,
+        le=1,
+    )
+    escape_max_deg: float = param(
+        50.0,
+        "Largest turn of one escape from the heading the border was felt at, then straight on [deg] "
+        "(control/escape.py)",
+        ge=0,
+        le=180,
+    )
+    realign_baseline_m: float = param(
+        0.15,
+        "Shortest dead-reckoned path between where a border was felt and left for its direction to be "
+        "trusted; shorter: turn back realign_fraction of the escape [m] (control/escape.py)",
+        ge=0,
+        le=10,
+    )
+    realign_fraction: float = param(
+        0.5, "Part of the escape turn turned back on a short excursion [-] (control/escape.py)", ge=0, le=1
+    )
+    realign_max_deg: float = param(
+        60.0, "Largest turn back along the border after an escape [deg] (control/escape.py)", ge=0, le=180
+    )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
@@ -84,6 +112,12 @@ class TactileParams:
             raise ValueError(f"tactile: need 0 <= W_b <= W_off (Eq. 4.5), got W_b={self.w_b}, W_off={self.w_off}")
         if self.initial_sign not in (-1, 1):
             raise ValueError("tactile: initial_sign must be -1 or +1 (Eq. 4.7)")
+
+    def escape(self) -> EscapeConfig:
+        """The escape-and-realign rule's constants (control/escape.py)."""
+        return EscapeConfig(
+            self.escape_turn, self.escape_max_deg, self.realign_baseline_m, self.realign_fraction, self.realign_max_deg
+        )
 
 
 @dataclass(frozen=True)
@@ -121,6 +155,11 @@ class TactileController:
     def terrain(self) -> TerrainClass:
         """The newest terrain T_1; On before the first prediction (§5.4)."""
         return self._history[0].terrain if self._history else TerrainClass.ON
+
+    @property
+    def side(self) -> int:
+        """s_1 of Eq. 4.8, the newest sample's sign (+1 = away by turning counter-clockwise)."""
+        return self._history[0].sign if self._history else self.params.initial_sign
 
     @property
     def action(self) -> float:

@@ -7,5 +7,7 @@ SERVER_DIR = Path(__file__).resolve().parent
 MODELS_DIR = SERVER_DIR / "models"
 #: Shipped scenarios (world + timed faults and pushes).
 SCENARIOS_DIR = SERVER_DIR / "scenarios"
+#: Shipped settings files (``hexroad --config seed.toml``: the seed's own configuration).
+CONFIGS_DIR = SERVER_DIR / "configs"
 #: The static pages the REST service serves (web/static).
 STATIC_DIR = SERVER_DIR.parent / "web" / "static"

@@ -28,7 +28,9 @@ COMMAND_MODULES = [
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hexroad", description=__doc__.splitlines()[0])
-    parser.add_argument("--config", help="settings TOML file (see docs/parameters.md)")
+    parser.add_argument(
+        "--config", help="settings TOML file (see docs/parameters.md), or a shipped one: seed.toml (the seed's own)"
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     bench = sub.add_parser("bench", help="benchmarks (speed, rates) printed as JSON").add_subparsers(
         dest="bench", required=True, metavar="WHAT"
@@ -42,9 +44,12 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.config:
-        os.environ["HEXROAD_CONFIG"] = args.config
     try:
+        if args.config:
+            from server.config.settings import config_path
+
+            args.config = str(config_path(args.config))
+            os.environ["HEXROAD_CONFIG"] = args.config
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130

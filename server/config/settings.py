@@ -31,6 +31,7 @@ from control.fusion import FusionParams
 from control.gait.tripod import GaitParams
 from control.params import parameters
 from control.tactile import TactileParams
+from server.resources import CONFIGS_DIR
 
 
 class _Section(BaseModel):
@@ -548,6 +549,19 @@ class Settings(BaseSettings):
         del data  # parsed here for the error message; the TOML source below reads it under the environment
         from_file = type(cls.__name__, (cls,), {"model_config": {**cls.model_config, "toml_file": str(path)}})
         return _validated(lambda: from_file(**overrides), str(path))
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A settings file: the path if it exists, else a shipped one of that name (server/configs/,
+    ``seed`` or ``seed.toml``); ConfigError naming the shipped ones otherwise."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    shipped = CONFIGS_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+    if path.parent == Path(".") and shipped.exists():
+        return shipped
+    known = ", ".join(sorted(p.name for p in CONFIGS_DIR.glob("*.toml")))
+    raise ConfigError(f"{name_or_path}: no such settings file (shipped: {known})")
 
 
 def without_deadman(settings: Settings | None) -> Settings:

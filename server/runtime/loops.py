@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from control.escape import BorderEscape
 from control.fusion import ActiveController, Controller, FusionSwitch
 from control.gait.tripod import Stage, TripodGait
 from control.tactile import StepScheduler, TactileController, turn_rate
@@ -65,6 +66,7 @@ class Loops:
         self.gait = TripodGait(settings.gait.params())
         self.vision = Vision(settings.vision, settings.quality, theta_deg=theta_deg)
         self.tactile = TactileController(settings.tactile.params())
+        self.escape = BorderEscape(settings.tactile.params().escape())
         self.scheduler = StepScheduler(settings.tactile.turn_threshold_rad_s)
         self.switch = FusionSwitch(settings.fusion.params())
         self.window = CycleWindow(settings.terrain.cycles_per_prediction, min_cycles=1)
@@ -221,6 +223,9 @@ class Loops:
             except FeatureError as e:
                 self.log(f"features: {e}")
         self.tactile.update(predicted)
+        self.escape.moved(cycle.speed_m_s, cycle.turn_rad_s, cycle.t_end - cycle.t_start)
+        if predicted is not None:
+            self.escape.update(self.tactile.terrain, self.tactile.side)
         self._update_switch()
         ticks, self.cycle_truth = self.cycle_truth, []
         truth = summarise_truth(ticks) if ticks else None
@@ -260,9 +265,11 @@ class Loops:
         speed = self.settings.gait.default_speed_m_s
         if self.active_controller() == ActiveController.VISUAL.value:
             v, turn = self.visual_command()
+            self.escape.clear()
             return (v if self.settings.vision.forward_speed == "path" else speed), turn
         self.visual_omegas, self.visual_speeds = [], []
-        return speed, turn_rate(self.tactile.action, self.limits()[1])
+        full = self.limits()[1]
+        return speed, turn_rate(self.escape.action(self.tactile.action, full), full)
 
     def visual_command(self) -> tuple[float, float]:
         """(v, ω): the means over the frames seen during the last cycle. One gait cycle turns ~2.5 s

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from control.escape import BorderEscape
 from control.fusion import Controller
 from control.tactile import StepScheduler, TactileController
 from server.config.settings import ConfigError, Settings
@@ -209,6 +210,7 @@ class Runtime(Loops):
             self.settings = new
             if tactile_changed:  # a new control law starts with an empty history
                 self.tactile = TactileController(new.tactile.params())
+                self.escape = BorderEscape(new.tactile.params().escape())
                 self.scheduler = StepScheduler(new.tactile.turn_threshold_rad_s)
             self.switch.params = fusion
             self.vision = Vision(new.vision, new.quality, theta_deg=new.vision.theta_deg or self.vision.theta_deg)

@@ -1,0 +1,157 @@
+"""Escape and realign: hexroad's blind steering at a border (beyond the seed's §4.2; docs/touch.md).
+
+The seed's law (Eq. 4.3-4.8, control.tactile) turns away from a border gently: one border sample
+gives k_p W_b / η = 0.125 of the gait's full turn, and the turn grows only as border samples pile
+up in the history. Measured on the seed's lid run, the blind robot then spends 15-19 gait cycles
+astride the verge, and overshoots by ~45° before the counter-action of Eq. 4.6/4.8 brings it back.
+
+Escape and realign steers on the same predictions, with two rules:
+
+* **escape** — while the newest terrain T_1 is not On, turn away at ``escape_turn`` (a fraction of
+  the gait's full turn rate, as θ̇ of Eq. 4.3) in the direction s_1 of Eq. 4.8 (Off_left: clockwise,
+  Off_right: counter-clockwise; Off keeps the previous side), by at most ``escape_max_deg`` from
+  the heading at which the border was felt, then straight on until the road is felt again (the
+  classification lags a cycle or more: turning on until then overshoots by one turn per lagging
+  cycle);
+* **realign** — when T_1 is On again, turn back until the heading is along the border. Its
+  direction comes from dead reckoning of the commanded motion (speed and turn rate of every gait
+  cycle): the border was crossed between the last classified cycle on the road and the first one
+  that felt it (p_in, their midpoint), and again between the last one that felt it and the first
+  one back on the road (p_out), so the border runs along p_out - p_in. When the two points are
+  closer than ``realign_baseline_m`` that direction is noise, and the robot turns back
+  ``realign_fraction`` of the angle it turned while escaping instead (the seed's counter-action
+  of Eq. 4.8, s = -s_prev on the return to On, in angle rather than weight). The realign turn is
+  at most ``realign_max_deg``.
+
+Where the classification is late (the 3-cycle window), p_in lies inside the verge and p_out inside
+the road, so the estimated direction leans away from the verge: a bias to the safe side.
+``escape_turn = 0`` switches the rules off: the seed's law steers alone.
+
+Pure state machine: call :meth:`BorderEscape.moved` after every gait cycle with its commanded
+motion, :meth:`BorderEscape.update` after every classified one with T_1 and s_1, and read
+:meth:`BorderEscape.action` for the next cycle's turn.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+from perception.terrain.classes import TerrainClass
+
+
+class EscapeState(StrEnum):
+    ROAD = "road"  # on the road, nothing owed: straight on
+    ESCAPE = "escape"  # a border (or Off) is felt: turning away
+    REALIGN = "realign"  # back on the road: turning back along the border
+
+
+@dataclass(frozen=True)
+class EscapeConfig:
+    """The rule's constants (settings section ``tactile``, see control.tactile.TactileParams)."""
+
+    escape_turn: float  # fraction of the full turn rate while a border is felt; 0 = off
+    escape_max_deg: float  # the largest turn of one escape, from the heading the border was felt at
+    realign_baseline_m: float
+    realign_fraction: float
+    realign_max_deg: float
+
+
+def wrap(angle: float) -> float:
+    """An angle [rad] in (-π, π]."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def _midpoint(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    return (a[0] + b[0]) / 2, (a[1] + b[1]) / 2
+
+
+class BorderEscape:
+    """Dead reckoning and the escape/realign state; see the module docstring."""
+
+    def __init__(self, config: EscapeConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.x = self.y = self.heading = 0.0  # dead-reckoned pose [m, m, rad]
+        self.state = EscapeState.ROAD
+        self.side = 1
+        self.entry: tuple[float, float] | None = None
+        self.last_classified = (0.0, 0.0)  # the pose of the previous classified cycle
+        self.escaped = 0.0  # angle turned while escaping [rad]
+        self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
+        self.last_dt = 0.0
+
+    @property
+    def enabled(self) -> bool:
+        return self.config.escape_turn > 0
+
+    def moved(self, speed_m_s: float, turn_rad_s: float, dt: float) -> None:
+        """Dead reckoning of one gait cycle's commanded motion (midpoint heading)."""
+        if dt <= 0 or not (math.isfinite(speed_m_s) and math.isfinite(turn_rad_s)):
+            return
+        turned = turn_rad_s * dt
+        mid = self.heading + turned / 2
+        self.x += speed_m_s * dt * math.cos(mid)
+        self.y += speed_m_s * dt * math.sin(mid)
+        self.heading = wrap(self.heading + turned)
+        self.last_dt = dt
+        if self.state is EscapeState.ESCAPE:
+            self.escaped += turned
+        elif self.state is EscapeState.REALIGN:
+            before = self.owed
+            self.owed -= turned
+            if self.owed == 0 or (before > 0) != (self.owed > 0):
+                self.owed = 0.0
+                self.state = EscapeState.ROAD
+
+    def update(self, terrain: TerrainClass | str, side: int) -> None:
+        """A classified cycle: T_1 and its sign s_1 of Eq. 4.8 (+1 = turn counter-clockwise)."""
+        t = TerrainClass(terrain)
+        here, before = (self.x, self.y), self.last_classified
+        self.last_classified = here
+        if t is not TerrainClass.ON:
+            if self.state is not EscapeState.ESCAPE:
+                self.state = EscapeState.ESCAPE
+                self.entry = _midpoint(before, here)
+                self.escaped = 0.0
+            self.side = 1 if side >= 0 else -1
+            return
+        if self.state is EscapeState.ESCAPE:
+            self.owed = self._realign_angle(_midpoint(before, here))
+            self.state = EscapeState.REALIGN if self.owed != 0 else EscapeState.ROAD
+
+    def _realign_angle(self, exit_point: tuple[float, float]) -> float:
+        """The turn [rad] that puts the heading along the border (module docstring)."""
+        c = self.config
+        limit = math.radians(c.realign_max_deg)
+        assert self.entry is not None
+        dx, dy = exit_point[0] - self.entry[0], exit_point[1] - self.entry[1]
+        if math.hypot(dx, dy) >= c.realign_baseline_m:
+            turn = wrap(math.atan2(dy, dx) - self.heading)
+        else:
+            turn = -c.realign_fraction * self.escaped
+        return max(-limit, min(limit, turn))
+
+    def action(self, seed_action: float, full_turn_rad_s: float) -> float:
+        """θ̇ for the next cycle [fraction of the full turn rate]; the seed's θ̇ when the rules are off."""
+        if not self.enabled:
+            return seed_action
+        if self.state is EscapeState.ESCAPE:
+            room = math.radians(self.config.escape_max_deg) - abs(self.escaped)
+            if room <= 0:
+                return 0.0  # turned away far enough: walk out straight
+            cycle = full_turn_rad_s * (self.last_dt or 1.0)
+            limit = room / cycle if cycle > 0 else 0.0
+            return self.side * min(limit, max(self.config.escape_turn, abs(seed_action)))
+        if self.state is EscapeState.REALIGN:
+            cycle = full_turn_rad_s * (self.last_dt or 1.0)  # the angle of one cycle at the full rate
+            return max(-1.0, min(1.0, self.owed / cycle)) if cycle > 0 else 0.0
+        return 0.0  # on the road nothing is owed: the history's old border samples must not turn it away
+
+    def clear(self) -> None:
+        """Vision steers: nothing is owed any more (the pose and a running escape are kept)."""
+        if self.state is EscapeState.REALIGN:
+            self.state, self.owed = EscapeState.ROAD, 0.0

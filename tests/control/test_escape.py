@@ -1,0 +1,106 @@
+"""Escape and realign (control/escape.py): hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from control.escape import BorderEscape, EscapeConfig, EscapeState
+from control.tactile import TactileParams
+
+CFG = EscapeConfig(
+    escape_turn=1.0, escape_max_deg=180.0, realign_baseline_m=0.15, realign_fraction=0.5, realign_max_deg=60.0
+)
+
+
+def test_off_switches_the_rules_off_and_the_seed_law_steers() -> None:
+    e = BorderEscape(EscapeConfig(0.0, 50.0, 0.15, 0.5, 60.0))
+    e.update("Off_left", -1)
+    assert e.action(0.125, 0.16) == 0.125
+
+
+def test_escape_turns_away_at_the_escape_rate_on_the_side_of_eq_4_8() -> None:
+    e = BorderEscape(CFG)
+    e.update("Off_left", -1)
+    assert e.state is EscapeState.ESCAPE
+    assert e.action(-0.125, 0.16) == -1.0  # left legs off: clockwise at the full rate
+    e.update("Off_right", 1)
+    assert e.action(0.3, 0.16) == 1.0
+    e.update("Off", 1)  # no side information: the previous side stays (Eq. 4.8)
+    assert e.action(0.0, 0.16) == 1.0
+
+
+def test_dead_reckoning_uses_the_midpoint_heading() -> None:
+    e = BorderEscape(CFG)
+    e.moved(0.1, 0.5, 1.0)
+    assert (e.x, e.y, e.heading) == pytest.approx((0.1 * math.cos(0.25), 0.1 * math.sin(0.25), 0.5))
+
+
+def test_realign_turns_along_the_line_between_the_crossings() -> None:
+    # Heading 0.5 rad toward the verge. Classified On at A = (0, 0); one straight cycle of 0.1 m:
+    # B = (0.1 cos .5, 0.1 sin .5) = (0.08776, 0.04794) feels the border; two cycles turning -0.5 rad
+    # each (midpoint headings .25 and -.25) reach C = B + (0.19378, 0) on the road again. The border
+    # was crossed at mid(A, B) = (0.04388, 0.02397) and at mid(B, C) = (0.18465, 0.04794): it runs
+    # at atan2(0.02397, 0.14077) = 0.16866 rad; the heading is -0.5 rad, so 0.66866 rad are owed
+    # (the crossings are 0.1428 m apart: over a 0.1 m baseline).
+    e = BorderEscape(EscapeConfig(1.0, 180.0, 0.1, 0.5, 60.0))
+    e.heading = 0.5
+    e.update("On", 1)
+    e.moved(0.1, 0.0, 1.0)
+    e.update("Off_left", -1)
+    e.moved(0.1, -0.5, 1.0)
+    e.moved(0.1, -0.5, 1.0)
+    assert e.escaped == pytest.approx(-1.0)
+    e.update("On", -1)
+    assert e.state is EscapeState.REALIGN
+    assert e.owed == pytest.approx(0.66866, abs=1e-5)
+    assert e.action(0.0, 0.25) == pytest.approx(1.0)  # one cycle at the full 0.25 rad/s turns 0.25 rad only
+    assert e.action(0.0, 1.0) == pytest.approx(0.66866, abs=1e-5)  # the last part: just what is owed
+    e.moved(0.1, 0.25, 1.0)
+    assert e.owed == pytest.approx(0.41866, abs=1e-5)
+    e.moved(0.1, 0.5, 1.0)
+    assert e.state in (EscapeState.ROAD,)
+    assert e.action(0.2, 0.25) == 0.0  # on the road the history's old border samples do not steer
+
+
+def test_a_short_excursion_turns_back_a_fraction_of_the_escape() -> None:
+    e = BorderEscape(CFG)
+    e.update("Off_right", 1)
+    e.moved(0.05, 0.4, 1.0)  # 5 cm: below the 15 cm baseline
+    e.update("On", 1)
+    assert e.owed == pytest.approx(-0.2)
+
+
+def test_the_realign_turn_is_clamped() -> None:
+    e = BorderEscape(EscapeConfig(1.0, 180.0, 10.0, 1.0, 30.0))
+    e.update("Off_right", 1)
+    e.moved(0.01, 2.0, 1.0)
+    e.update("On", 1)
+    assert e.owed == pytest.approx(-math.radians(30))
+
+
+def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
+    e = BorderEscape(CFG)
+    e.update("Off_right", 1)
+    e.clear()
+    assert e.state is EscapeState.ESCAPE
+    e.moved(0.05, 0.4, 1.0)
+    e.update("On", 1)
+    e.clear()
+    assert (e.state, e.owed) == (EscapeState.ROAD, 0.0)
+
+
+def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
+    assert TactileParams().escape().escape_turn == 1.0
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 0.15, 0.5, 60.0)
+
+
+def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
+    e = BorderEscape(EscapeConfig(1.0, 45.0, 0.15, 0.5, 60.0))
+    e.update("Off_right", 1)
+    full = math.radians(30)  # 30 deg a cycle at the full rate (dt 1 s)
+    e.moved(0.1, full, 1.0)
+    assert e.action(0.0, full) == pytest.approx(0.5)  # 15 deg of room left: half a cycle's turn
+    e.moved(0.1, full / 2, 1.0)
+    assert e.action(0.0, full) == 0.0
