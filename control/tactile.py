@@ -89,9 +89,10 @@ class TactileParams:
         le=180,
     )
     realign_baseline_m: float = param(
-        0.15,
-        "Shortest dead-reckoned path between where a border was felt and left for its direction to be "
-        "trusted; shorter: turn back realign_fraction of the escape [m] (control/escape.py)",
+        10.0,
+        "Shortest dead-reckoned distance between the two border crossings for their line to set the turn back; "
+        "shorter: turn back realign_fraction of the escape. 10 = always the fraction (measured better, "
+        "docs/touch.md) [m] (control/escape.py)",
         ge=0,
         le=10,
     )

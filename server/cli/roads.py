@@ -98,8 +98,15 @@ def run_roads(args: argparse.Namespace) -> int:
         raise ValueError("--workers must be >= 1")
     if args.seconds is not None and not args.seconds > 0:
         raise ValueError("--seconds must be > 0")
+    config = Path(args.config).stem if args.config else "default"
     specs = plan(
-        scenarios, controllers, parse_seeds(args.seeds), Settings.load(args.config), parse_grid(args.grid), args.seconds
+        scenarios,
+        controllers,
+        parse_seeds(args.seeds),
+        Settings.load(args.config),
+        parse_grid(args.grid),
+        args.seconds,
+        config,
     )
     wall0 = time.perf_counter()
     done_before = {row_key(r) for r in read_rows(args.out)}
@@ -122,7 +129,7 @@ def run_roads(args: argparse.Namespace) -> int:
     by_key: dict[tuple, dict] = {}
     for r in read_rows(args.out):  # the first row of each requested run
         by_key.setdefault(row_key(r), r)
-    rows = [{**by_key[s.key], "grid": s.grid} for s in specs if s.key in by_key]  # labelled as asked
+    rows = [{**by_key[s.key], "grid": s.grid, "config": s.config} for s in specs if s.key in by_key]  # as asked
     summary = summarise(rows)
     plots = [] if args.no_plots else draw(rows, args.plots)
     result = {

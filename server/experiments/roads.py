@@ -37,6 +37,7 @@ class RunSpec:
     grid: dict[str, str] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
     seconds: float | None = None  # None: the scenario's duration
+    config: str = "default"  # the settings file's name (``--config seed.toml``: "seed"), a label only
 
     @property
     def settings_hash(self) -> str:
@@ -95,13 +96,14 @@ def plan(
     base: Settings,
     grid: dict[str, list[str]] | None = None,
     seconds: float | None = None,
+    config: str = "default",
 ) -> list[RunSpec]:
     """Every run of scenarios x controllers x seeds x the grid's value combinations, in that order."""
     grid = grid or {}
     points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())] or [{}]
     dumps = [(p, with_values(base, p).model_dump(mode="json")) for p in points]
     return [
-        RunSpec(sc, c, seed, point, dump, seconds)
+        RunSpec(sc, c, seed, point, dump, seconds, config)
         for sc in scenarios
         for c in controllers
         for point, dump in dumps
@@ -138,6 +140,7 @@ def run_one(spec: RunSpec, commit: str = "") -> dict:
             "seed": spec.seed,
             "seconds_override": spec.seconds,
             "grid": spec.grid,
+            "config": spec.config,
             "settings_hash": spec.settings_hash,
             "commit": commit,
         }

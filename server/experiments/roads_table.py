@@ -11,15 +11,15 @@ def _grid_label(row: dict) -> str:
 
 
 def summarise(rows: Sequence[dict]) -> list[dict]:
-    """Per (scenario, controller, grid point), in first-seen order, runs sorted by seed:
+    """Per (scenario, controller, settings file, grid point), in first-seen order, runs sorted by seed:
 
     on_road mean and worst (the smallest on_road_fraction), max lateral mean and worst (the
     largest), ended on road (count of n), and per seed the switches and the final heading error."""
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str, str], list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["scenario"], r["controller"], _grid_label(r)), []).append(r)
+        groups.setdefault((r["scenario"], r["controller"], r.get("config", "default"), _grid_label(r)), []).append(r)
     out = []
-    for (scenario, controller, grid), runs in groups.items():
+    for (scenario, controller, config, grid), runs in groups.items():
         runs = sorted(runs, key=lambda r: r["seed"])
         on = [float(r["on_road_fraction"]) for r in runs]
         lat = [float(r["max_lateral_m"]) for r in runs]
@@ -28,6 +28,7 @@ def summarise(rows: Sequence[dict]) -> list[dict]:
             {
                 "scenario": scenario,
                 "controller": controller,
+                "config": config,
                 "grid": grid,
                 "runs": n,
                 "seeds": [r["seed"] for r in runs],
@@ -44,9 +45,11 @@ def summarise(rows: Sequence[dict]) -> list[dict]:
 
 
 def markdown(summary: Sequence[dict]) -> str:
-    """The summary as a Markdown table (a grid column only when some line has grid values)."""
+    """The summary as a Markdown table (a config column only when some line is not of the default
+    settings, a grid column only when some line has grid values)."""
     with_grid = any(g["grid"] for g in summary)
-    head = ["scenario", "controller"] + (["grid"] if with_grid else [])
+    with_config = any(g.get("config", "default") != "default" for g in summary)
+    head = ["scenario", "controller"] + (["config"] if with_config else []) + (["grid"] if with_grid else [])
     head += [
         "runs (seeds)",
         "on_road mean (worst)",
@@ -57,7 +60,8 @@ def markdown(summary: Sequence[dict]) -> str:
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in summary:
-        cells = [g["scenario"], g["controller"]] + ([g["grid"] or "-"] if with_grid else [])
+        cells = [g["scenario"], g["controller"]] + ([g.get("config", "default")] if with_config else [])
+        cells += [g["grid"] or "-"] if with_grid else []
         cells += [
             f"{g['runs']} ({', '.join(str(s) for s in g['seeds'])})",
             f"{g['on_road_mean']:.2f} ({g['on_road_worst']:.2f})",

@@ -11,7 +11,7 @@ from server.experiments.roads import append_row, parse_grid, plan, read_rows, ro
 from server.experiments.roads_table import markdown, summarise
 from server.experiments.scenario import load_scenario
 
-IDENTITY = {"seconds_override", "grid", "settings_hash", "commit"}
+IDENTITY = {"seconds_override", "grid", "config", "settings_hash", "commit"}
 
 
 def _row(scenario, controller, seed, on, lat, ended, switches, heading, grid=None):
@@ -54,6 +54,17 @@ def test_grid_points_are_lines_of_their_own():
     lines = summarise(rows)
     assert [g["grid"] for g in lines] == ["vision.forward_speed=constant", "vision.forward_speed=path"]
     assert "| grid |" in markdown(lines)
+
+
+def test_settings_files_are_lines_of_their_own_with_a_config_column():
+    rows = [{**_row("lid", "fused", 0, 0.9, 1.0, True, 2, 0.0), "config": "default"}]
+    rows.append({**_row("lid", "fused", 0, 0.7, 1.2, True, 2, 5.0), "config": "seed"})
+    lines = summarise(rows)
+    assert [(g["config"], g["on_road_mean"]) for g in lines] == [("default", 0.9), ("seed", 0.7)]
+    table = markdown(lines)
+    assert table.splitlines()[0].startswith("| scenario | controller | config |")
+    assert "| lid | fused | seed | 1 (0) | 0.70 (0.70) |" in table
+    assert "config" not in markdown(summarise(rows[:1])).splitlines()[0]  # the default alone: no column
 
 
 def test_grid_values_set_dotted_settings_and_equal_settings_hash_alike():
