@@ -21,8 +21,10 @@ COMMAND_MODULES = [
     "server.cli.roads",
     "server.cli.servo",
     "server.cli.vision",
+    "server.cli.photos",
     "server.cli.serve",
     "server.cli.client",
+    "server.cli.results",
 ]
 
 

@@ -174,7 +174,7 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
     from perception.vision.image import bottom_centre
     from perception.vision.intrinsic import calibrate_theta, invariant_fast
     from perception.vision.pipeline import clean, equalise, threshold_fixed, threshold_roi
-    from perception.vision.synthetic import render
+    from perception.vision.synthetic import render, true_theta_deg
     from server.vision.facade import Vision
 
     if width < 16 or height < 16 or frames < 1:
@@ -243,6 +243,8 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         "stages_ms": {k: round(v, 4) for k, v in stages.items()},
         "calibrate_ms": round(calibrate_ms, 1),
         "theta_deg": theta,
+        "theta_true_deg": round(true_theta_deg(), 2),  # of the synthetic two-illuminant scene
+        "theta_error_deg": round(abs((theta - true_theta_deg() + 90) % 180 - 90), 2),
     }
 
 

@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
-from vision_roads import evaluate, roads_dir
+
+from server.vision.photos import evaluate, find_roads_dir
 
 # evaluate() over the whole data set once: under xdist the module stays on one worker.
 pytestmark = [pytest.mark.realdata, pytest.mark.xdist_group("realdata")]
 
-ROADS = roads_dir()
+ROADS = find_roads_dir()
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,1 @@
+"""`hexroad bench all`: the recipes behind the README's measured figures, their stored runs, the table."""

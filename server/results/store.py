@@ -1,0 +1,140 @@
+"""Run a recipe as a child process and keep its output as ``<out>/<recipe>.json`` (atomically).
+
+A stored record: the recipe's name and command, the command's output, the commit and settings it
+ran at, the machine, the load average before and after, the wall time. A failed run leaves the
+previous record in place (shown stale) and says why.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from server.results.machine import commit, load, machine, settings_hash
+from server.results.recipe import Recipe
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORD_KEYS = ("recipe", "command", "output", "commit", "quick")
+
+
+def child_argv(recipe: Recipe, quick: bool, config: str | None) -> list[str]:
+    argv = list(recipe.quick_argv if quick and recipe.quick_argv is not None else recipe.argv)
+    if recipe.program == ("hexroad",):
+        return [sys.executable, "-m", "server.cli.main", *(["--config", config] if config else []), *argv]
+    if recipe.program == ("pytest",):
+        return [sys.executable, "-m", "pytest", *argv]
+    return [*recipe.program, *argv]
+
+
+def parse_json(stdout: str) -> dict[str, Any]:
+    """The command's JSON object: the whole output (``indent=2``) or its last line."""
+    text = stdout.strip()
+    for candidate in (text, text.splitlines()[-1] if text else ""):
+        try:
+            out = json.loads(candidate)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(out, dict):
+            return out
+    raise ValueError(f"no JSON object in the output (it ends: {text[-200:]!r})")
+
+
+def parse_pytest(stdout: str) -> dict[str, Any]:
+    """Counts and time of pytest's summary line (``778 passed, 2 skipped in 502.1s``), plus what
+    the tests print that a figure needs (``schemathesis: N requests``)."""
+    summary = [ln for ln in stdout.splitlines() if re.search(r"\b(passed|failed|error)\b.* in [\d.]+s", ln)]
+    if not summary:
+        raise ValueError(f"no pytest summary line in the output (it ends: {stdout.strip()[-200:]!r})")
+    last = summary[-1]
+    out: dict[str, Any] = {"summary": last.strip("= ").strip()}
+    for kind in ("passed", "failed", "skipped", "errors", "error", "xfailed", "deselected"):
+        m = re.search(rf"(\d+) {kind}\b", last)
+        out[kind] = int(m.group(1)) if m else 0
+    out["failed"] += out.pop("errors") + out.pop("error")
+    out["pytest_s"] = float(re.search(r" in ([\d.]+)s", last).group(1))  # type: ignore[union-attr]
+    requests = re.findall(r"schemathesis: (\d+) requests", stdout)
+    if requests:
+        out["schemathesis_requests"] = sum(int(n) for n in requests)
+    return out
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: str | None = None) -> dict[str, Any]:
+    """Run the recipe's command (its progress on our stderr), store and return its record.
+
+    Raises RuntimeError naming the recipe when the command fails or prints no output to parse; the
+    previous record, if any, stays."""
+    argv = child_argv(recipe, quick, config)
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
+    before, t0 = load(), time.perf_counter()
+    started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    proc = subprocess.run(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True, check=False)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0 and recipe.parse == "json":
+        raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}` exited {proc.returncode} (its stderr above)")
+    try:
+        output = parse_pytest(proc.stdout) if recipe.parse == "pytest" else parse_json(proc.stdout)
+    except ValueError as e:
+        raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}`: {e}") from None
+    record = {
+        "recipe": recipe.name,
+        "command": recipe.command(quick),
+        "quick": quick and recipe.quick_argv is not None,
+        **commit(ROOT),
+        "settings_hash": settings_hash(config),
+        "config": config,
+        "machine": machine(),
+        "load_before": before,
+        "load_after": load(),
+        "started_utc": started,
+        "wall_s": round(wall, 1),
+        "returncode": proc.returncode,
+        "output": output,
+    }
+    write_atomic(out_dir / f"{recipe.name}.json", json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def read_record(out_dir: Path, name: str) -> dict[str, Any] | None:
+    """The stored record of recipe ``name``; None when there is none; ValueError naming the file
+    when it is not a record (corrupt, another recipe's, keys missing)."""
+    path = out_dir / f"{name}.json"
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return None
+    try:
+        record = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: corrupt results file: {e}") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a results record (a JSON object expected)")
+    missing = [k for k in RECORD_KEYS if k not in record]
+    if missing:
+        raise ValueError(f"{path}: not a results record: no {', '.join(missing)}")
+    if record["recipe"] != name:
+        raise ValueError(f"{path}: holds recipe {record['recipe']!r}, not {name!r}")
+    return record
