@@ -2,12 +2,13 @@
 #   make run    install, then serve the simulated robot (dashboard + REST)
 #   make test   install, lint, then run the whole test suite (what CI runs)
 #   make lint   ruff (lint + format check) and mypy only
+#   make results  rerun every figure of the README's measured section and rewrite it (~1.5 h)
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: install run lint test system-deps
+.PHONY: install run lint test system-deps results
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -34,3 +35,9 @@ lint: install
 # worker; tests/conftest.py puts the slow modules first so the long runs start at once.
 test: system-deps install lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
+# Every recipe of `hexroad bench all` (server/results/recipes.py) in turn, each as the command the
+# README names; results/<recipe>.json keeps each output, then the README's table is rewritten.
+# ONLY=walk,vision (or SKIP=roads,...) to rerun some; `$(BIN)/hexroad bench all --list` lists them.
+results: system-deps install
+	$(BIN)/hexroad bench all $(if $(ONLY),--only $(ONLY)) $(if $(SKIP),--skip $(SKIP))

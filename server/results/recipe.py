@@ -25,6 +25,7 @@ class Recipe:
     shared_data: str | None = None  # the folder of shared real data the figure is measured on
     block: Callable[[dict[str, Any]], str] | None = None
     parse: str = "json"  # "json": the last JSON object on stdout; "pytest": its summary line
+    captures: dict[str, str] = field(default_factory=dict)  # pytest: figure -> regex of one number the tests print
     program: tuple[str, ...] = field(default=("hexroad",))  # how the README shows the command
 
     def command(self, quick: bool = False) -> str:

@@ -47,9 +47,10 @@ def parse_json(stdout: str) -> dict[str, Any]:
     raise ValueError(f"no JSON object in the output (it ends: {text[-200:]!r})")
 
 
-def parse_pytest(stdout: str) -> dict[str, Any]:
-    """Counts and time of pytest's summary line (``778 passed, 2 skipped in 502.1s``), plus what
-    the tests print that a figure needs (``schemathesis: N requests``)."""
+def parse_pytest(stdout: str, captures: dict[str, str] | None = None) -> dict[str, Any]:
+    """Counts and time of pytest's summary line (``778 passed, 2 skipped in 502.1s``), plus the
+    numbers the tests print that a figure needs: ``captures`` names a regex with one group each
+    (summed when it matches more than once, None when not at all)."""
     summary = [ln for ln in stdout.splitlines() if re.search(r"\b(passed|failed|error)\b.* in [\d.]+s", ln)]
     if not summary:
         raise ValueError(f"no pytest summary line in the output (it ends: {stdout.strip()[-200:]!r})")
@@ -60,9 +61,9 @@ def parse_pytest(stdout: str) -> dict[str, Any]:
         out[kind] = int(m.group(1)) if m else 0
     out["failed"] += out.pop("errors") + out.pop("error")
     out["pytest_s"] = float(re.search(r" in ([\d.]+)s", last).group(1))  # type: ignore[union-attr]
-    requests = re.findall(r"schemathesis: (\d+) requests", stdout)
-    if requests:
-        out["schemathesis_requests"] = sum(int(n) for n in requests)
+    for name, pattern in (captures or {}).items():
+        found = [float(x) for x in re.findall(pattern, stdout)]
+        out[name] = sum(found) if found else None
     return out
 
 
@@ -96,7 +97,7 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
     if proc.returncode != 0 and recipe.parse == "json":
         raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}` exited {proc.returncode} (its stderr above)")
     try:
-        output = parse_pytest(proc.stdout) if recipe.parse == "pytest" else parse_json(proc.stdout)
+        output = parse_pytest(proc.stdout, recipe.captures) if recipe.parse == "pytest" else parse_json(proc.stdout)
     except ValueError as e:
         raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}`: {e}") from None
     record = {
