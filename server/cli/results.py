@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
         for r in RECIPES:
             rec = read_record(out, r.name)
             state = "no results file" if rec is None else (staleness(rec) or f"current, measured at {rec['commit']}")
-            flags = ("heavy " if r.heavy else "") + ("" if r.quick_argv else "no quick variant ")
-            print(f"{r.name:14s} ~{r.minutes:g} min  {flags:26s}{state}\n    {r.command()}")
+            flags = ", ".join((["heavy"] if r.heavy else []) + ([] if r.quick_argv else ["no quick variant"]))
+            print(f"{r.name:14s} {f'~{r.minutes:g} min':9s} {flags:24s} {state}\n    {r.command()}")
         return 0
     if readme is not None:
         split(readme.read_text(), str(readme))  # markers checked before an hour of runs, not after

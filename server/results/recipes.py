@@ -6,6 +6,8 @@ the command's output and nothing else; the explanations around the table stay ha
 
 from __future__ import annotations
 
+import shlex
+
 from server.results.recipe import Recipe
 from server.results.rows import (
     bus_rows,
@@ -27,150 +29,81 @@ from server.results.rows import (
     walk_rows,
 )
 
-ROADS_ARGS = ("--scenarios", "lid,false-positive", "--controllers", "visual,tactile,fused", "--seeds", "0,1,2")
 
+def cmd(text: str) -> tuple[str, ...]:
+    """An argv from the command line as the README writes it (after ``hexroad`` or ``pytest``)."""
+    return tuple(shlex.split(text))
+
+
+ROADS = "bench roads --scenarios lid,false-positive --controllers visual,tactile,fused --seeds 0,1,2"
+TERRAINS = "asphalt,grass,dirt,grass-asphalt,asphalt-dirt"
+SERVE_LONG = "bench serve --world park-straight --seconds 300 --clients 0 --browser --json"
+ROADS_QUICK = "bench roads --scenarios lid --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 
 RECIPES: list[Recipe] = [
     Recipe(
         "walk",
-        ("sim", "walk", "--world", "park-straight", "--seconds", "60", "--json"),
+        cmd("sim walk --world park-straight --seconds 60 --json"),
         0.2,
         walk_rows,
-        quick_argv=("sim", "walk", "--world", "park-straight", "--seconds", "6", "--json"),
+        quick_argv=cmd("sim walk --world park-straight --seconds 6 --json"),
     ),
     Recipe(
         "verge",
-        ("sim", "walk", "--world", "park-gravel", "--start", "0,0.6,60", "--seconds", "25", "--json"),
+        cmd("sim walk --world park-gravel --start 0,0.6,60 --seconds 25 --json"),
         0.1,
         verge_rows,
-        quick_argv=("sim", "walk", "--world", "park-gravel", "--start", "0,0.6,60", "--seconds", "5", "--json"),
+        quick_argv=cmd("sim walk --world park-gravel --start 0,0.6,60 --seconds 5 --json"),
     ),
     Recipe(
         "camera",
-        ("sim", "walk", "--world", "park-curved", "--seconds", "60", "--video", "results/camera.avi", "--json"),
+        cmd("sim walk --world park-curved --seconds 60 --video results/camera.avi --json"),
         1.0,
         camera_rows,
-        quick_argv=(
-            "sim",
-            "walk",
-            "--world",
-            "park-curved",
-            "--seconds",
-            "5",
-            "--video",
-            "results/camera.avi",
-            "--json",
-        ),
+        quick_argv=cmd("sim walk --world park-curved --seconds 5 --video results/quick/camera.avi --json"),
     ),
+    Recipe("vision", cmd("bench vision --json"), 0.5, vision_rows, quick_argv=cmd("bench vision --frames 20 --json")),
+    Recipe("photos", cmd("bench photos --json"), 0.5, photos_rows, shared_data="../shared/data/roads"),
     Recipe(
-        "vision",
-        ("bench", "vision", "--json"),
-        0.5,
-        vision_rows,
-        quick_argv=("bench", "vision", "--frames", "20", "--json"),
+        "terrain", cmd("bench terrain --json"), 0.2, terrain_rows, quick_argv=cmd("bench terrain --cycles 20 --json")
     ),
-    Recipe("photos", ("bench", "photos", "--json"), 0.3, photos_rows, shared_data="../shared/data/roads"),
-    Recipe(
-        "terrain",
-        ("bench", "terrain", "--json"),
-        0.2,
-        terrain_rows,
-        quick_argv=("bench", "terrain", "--cycles", "20", "--json"),
-    ),
-    Recipe("bus", ("bench", "bus", "--json"), 0.3, bus_rows, quick_argv=("bench", "bus", "--seconds", "0.3", "--json")),
-    Recipe(
-        "serve",
-        ("bench", "serve", "--json"),
-        1.0,
-        serve_rows,
-        quick_argv=("bench", "serve", "--seconds", "5", "--json"),
-    ),
-    Recipe(
-        "serve-long",
-        ("bench", "serve", "--world", "park-straight", "--seconds", "300", "--clients", "0", "--browser", "--json"),
-        6.0,
-        serve_long_rows,
-        heavy=True,
-    ),
+    Recipe("bus", cmd("bench bus --json"), 0.3, bus_rows, quick_argv=cmd("bench bus --seconds 0.3 --json")),
+    Recipe("serve", cmd("bench serve --json"), 1.0, serve_rows, quick_argv=cmd("bench serve --seconds 5 --json")),
+    Recipe("serve-long", cmd(SERVE_LONG), 6.0, serve_long_rows, heavy=True),
     Recipe(
         "learn",
-        (
-            "sim",
-            "learn",
-            "--world",
-            "park-straight",
-            "--terrains",
-            "asphalt,grass,dirt,grass-asphalt,asphalt-dirt",
-            "--cycles",
-            "30",
-            "--rounds",
-            "1",
-            "--drive",
-            "semi-autonomous",
-            "--seed",
-            "5",
-            "--out",
-            "results/learn-session",
-            "--json",
+        cmd(
+            f"sim learn --world park-straight --terrains {TERRAINS} --cycles 30 --rounds 1 --drive semi-autonomous "
+            "--seed 5 --out results/learn-session --json"
         ),
         3.0,
         learn_rows,
-        quick_argv=(
-            "sim",
-            "learn",
-            "--world",
-            "park-straight",
-            "--terrains",
-            "asphalt,grass",
-            "--cycles",
-            "3",
-            "--seed",
-            "5",
-            "--out",
-            "results/quick/learn-session",
-            "--json",
+        quick_argv=cmd(
+            "sim learn --world park-straight --terrains asphalt,grass --cycles 5 --seed 5 --out "
+            "results/quick/learn-session --json"
         ),
     ),
     Recipe(
         "soak",
-        ("bench", "soak", "--seconds", "600", "--json"),
+        cmd("bench soak --seconds 600 --json"),
         11.0,
         soak_rows,
-        quick_argv=("bench", "soak", "--seconds", "30", "--json"),
+        quick_argv=cmd("bench soak --seconds 30 --json"),
         heavy=True,
     ),
-    Recipe(
-        "terrain-model", ("bench", "terrain-model", "--workers", "2", "--json"), 30.0, terrain_model_rows, heavy=True
-    ),
+    Recipe("terrain-model", cmd("bench terrain-model --workers 2 --json"), 30.0, terrain_model_rows, heavy=True),
     Recipe(
         "roads",
-        ("bench", "roads", *ROADS_ARGS, "--workers", "2", "--json"),
+        cmd(f"{ROADS} --workers 2 --json"),
         20.0,
         roads_rows,
-        quick_argv=(
-            "bench",
-            "roads",
-            "--scenarios",
-            "lid",
-            "--controllers",
-            "tactile",
-            "--seeds",
-            "0",
-            "--seconds",
-            "20",
-            "--workers",
-            "1",
-            "--no-plots",
-            "--out",
-            "results/roads-quick.jsonl",
-            "--json",
-        ),
+        quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
         heavy=True,
         block=roads_block,
     ),
     Recipe(
         "fuzz",
-        ("-s", "-n", "0", "tests/server/service/test_api_fuzz.py"),
+        cmd("-s -n 0 tests/server/service/test_api_fuzz.py"),
         4.0,
         fuzz_rows,
         parse="pytest",
@@ -179,7 +112,7 @@ RECIPES: list[Recipe] = [
     ),
     Recipe(
         "sim-shadow",
-        ("-s", "-n", "0", "tests/perception/vision/test_sim_shadow.py"),
+        cmd("-s -n 0 tests/perception/vision/test_sim_shadow.py"),
         1.5,
         sim_shadow_rows,
         parse="pytest",
@@ -188,7 +121,7 @@ RECIPES: list[Recipe] = [
     ),
     Recipe(
         "suite",
-        ("-q", "-n", "2", "--dist", "loadgroup"),
+        cmd("-q -n 2 --dist loadgroup"),
         10.0,
         suite_rows,
         heavy=True,

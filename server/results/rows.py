@@ -225,11 +225,15 @@ def roads_block(o: dict) -> str:
 
 
 def roads_rows(o: dict) -> list[Row]:
+    reused = (
+        f"**{o['skipped']} of the runs read back from {o.get('out', 'the results file')}, of earlier code maybe**; "
+        if o["skipped"]
+        else ""
+    )
     return [
         (
             "the seed's experiments in the simulator: scenarios x controllers x seeds, lockstep, on Ray",
-            f"{o['runs']} runs ({o['ran']} ran now, {o['skipped']} from the results file), {o['wall_s']:.0f} s wall "
-            f"with {o['workers'] or 'all'} workers; the table below",
+            f"{o['runs']} runs, {reused}{o['wall_s']:.0f} s wall with {o['workers'] or 'all'} workers; the table below",
             "",
         )
     ]

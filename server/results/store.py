@@ -35,16 +35,20 @@ def child_argv(recipe: Recipe, quick: bool, config: str | None) -> list[str]:
 
 
 def parse_json(stdout: str) -> dict[str, Any]:
-    """The command's JSON object: the whole output (``indent=2``) or its last line."""
-    text = stdout.strip()
-    for candidate in (text, text.splitlines()[-1] if text else ""):
+    """The command's JSON object: the last one that ends the output, on one line or indented,
+    whatever the command printed before it."""
+    text = stdout.rstrip()
+    starts = [0] if text.startswith("{") else []
+    starts += [k + 1 for k in range(len(text)) if text.startswith("\n{", k)]
+    decoder = json.JSONDecoder()
+    for k in reversed(starts):
         try:
-            out = json.loads(candidate)
+            out, end = decoder.raw_decode(text, k)
         except json.JSONDecodeError:
             continue
-        if isinstance(out, dict):
+        if end == len(text) and isinstance(out, dict):
             return out
-    raise ValueError(f"no JSON object in the output (it ends: {text[-200:]!r})")
+    raise ValueError(f"no JSON object at the end of the output (it ends: {text[-200:]!r})")
 
 
 def parse_pytest(stdout: str, captures: dict[str, str] | None = None) -> dict[str, Any]:

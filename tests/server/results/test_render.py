@@ -151,6 +151,9 @@ def test_write_atomic_leaves_the_old_file_whole_when_the_rename_fails(tmp_path, 
 def test_parse_json_reads_an_indented_object_or_the_last_line():
     assert parse_json('{\n  "a": 1\n}\n') == {"a": 1}
     assert parse_json('progress\n{"a": 2}\n') == {"a": 2}
+    assert parse_json('serving at http://x\n{"a": {"b": 1}}\n{\n "c": [1,\n  2]\n}\n') == {"c": [1, 2]}
+    with pytest.raises(ValueError, match="no JSON object"):
+        parse_json('{"a": 1}\ntrailing words\n')
     with pytest.raises(ValueError, match="no JSON object"):
         parse_json("Traceback ...\n")
 
