@@ -61,8 +61,18 @@ def settings_hash(config: str | None) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-# what a figure depends on: the code and its pins (not the docs, the README or the results files)
-CODE_PATHS = ("perception", "control", "server", "web", "pyproject.toml", "requirements.lock", ":!server/results")
+# what a figure depends on: the code and its pins (not the docs, the README, the results files or
+# the results command itself)
+CODE_PATHS = (
+    "perception",
+    "control",
+    "server",
+    "web",
+    "pyproject.toml",
+    "requirements.lock",
+    ":!server/results",
+    ":!server/cli/results.py",
+)
 
 
 def git(root: Path, *args: str) -> tuple[int, str]:
