@@ -41,12 +41,15 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 
 def staleness(record: dict[str, Any]) -> str | None:
     """Why a stored record is not a figure of the code checked out, or None."""
-    from server.results.machine import code_changed_since
+    from server.results.machine import CODE_PATHS, code_changed_since
+    from server.results.recipes import BY_NAME
 
     rev = record.get("commit")
     if not rev:
         return "measured outside a git checkout"
-    changed = code_changed_since(ROOT, rev)
+    recipe = BY_NAME.get(record["recipe"])
+    paths = CODE_PATHS + (("tests",) if recipe is not None and recipe.parse == "pytest" else ())  # tests are its code
+    changed = code_changed_since(ROOT, rev, paths)
     if changed is None:
         return f"measured at {rev}, a commit this checkout does not have"
     return f"measured at {rev}; the code has changed since" if changed else None
