@@ -17,6 +17,7 @@ from server.results.rows import (
     photos_rows,
     roads_block,
     roads_rows,
+    roads_speed_rows,
     serve_long_rows,
     serve_rows,
     sim_shadow_rows,
@@ -38,6 +39,9 @@ def cmd(text: str) -> tuple[str, ...]:
 ROADS = "bench roads --scenarios lid,false-positive --controllers visual,tactile,fused --seeds 0,1,2"
 TERRAINS = "asphalt,grass,dirt,grass-asphalt,asphalt-dirt"
 SERVE_LONG = "bench serve --world park-straight --seconds 300 --clients 0 --browser --json"
+SPEED = "bench roads --scenarios lid,false-positive --controllers visual,fused --seeds 0,1"
+SPEED_GRID = "--grid vision.forward_speed=constant,path"
+SPEED_QUICK = "bench roads --scenarios lid --controllers visual --seeds 0 --seconds 20 --workers 1 --no-plots"
 ROADS_QUICK = "bench roads --scenarios lid --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 
 RECIPES: list[Recipe] = [
@@ -98,6 +102,15 @@ RECIPES: list[Recipe] = [
         20.0,
         roads_rows,
         quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
+        heavy=True,
+        block=roads_block,
+    ),
+    Recipe(
+        "roads-speed",
+        cmd(f"{SPEED} {SPEED_GRID} --workers 2 --out results/roads-speed.jsonl --plots results/roads-speed --json"),
+        16.0,
+        roads_speed_rows,
+        quick_argv=cmd(f"{SPEED_QUICK} {SPEED_GRID} --out results/quick/roads-speed.jsonl --json"),
         heavy=True,
         block=roads_block,
     ),

@@ -224,7 +224,9 @@ def roads_block(o: dict) -> str:
     return markdown(o["table"])
 
 
-def roads_rows(o: dict) -> list[Row]:
+def roads_rows(
+    o: dict, what: str = "the seed's experiments in the simulator: scenarios x controllers x seeds, lockstep, on Ray"
+) -> list[Row]:
     reused = (
         f"**{o['skipped']} of the runs read back from {o.get('out', 'the results file')}, of earlier code maybe**; "
         if o["skipped"]
@@ -232,8 +234,14 @@ def roads_rows(o: dict) -> list[Row]:
     )
     return [
         (
-            "the seed's experiments in the simulator: scenarios x controllers x seeds, lockstep, on Ray",
+            what,
             f"{o['runs']} runs, {reused}{o['wall_s']:.0f} s wall with {o['workers'] or 'all'} workers; the table below",
             "",
         )
     ]
+
+
+def roads_speed_rows(o: dict) -> list[Row]:
+    return roads_rows(
+        o, "the seed's forward speed v = c_v · path length against the constant 0.03 m/s (a settings grid)"
+    )
