@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             state = "no results file" if rec is None else (staleness(rec) or f"current, measured at {rec['commit']}")
             flags = ", ".join((["heavy"] if r.heavy else []) + ([] if r.quick_argv else ["no quick variant"]))
             print(f"{r.name:14s} {f'~{r.minutes:g} min':9s} {flags:24s} {state}\n    {r.command()}")
+        print(f"all: ~{sum(r.minutes for r in RECIPES):.0f} min on the README's 2-core machine, idle")
         return 0
     if readme is not None:
         split(readme.read_text(), str(readme))  # markers checked before an hour of runs, not after
