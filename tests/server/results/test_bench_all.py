@@ -89,3 +89,16 @@ def test_an_unknown_recipe_or_a_readme_without_markers_fails_before_any_run(tmp_
     bad = bench_all("--only", "terrain", "--readme", str(tmp_path / "R.md"))
     assert bad.returncode == 2 and "R.md: expected one <!-- results:begin -->" in bad.stderr
     assert not (tmp_path / "terrain.json").exists()
+
+
+def test_the_readme_quotes_the_stored_results(repo_root):
+    # the table is what --render-only makes of results/*.json (the staleness marks aside: they
+    # follow the commits after the measurement)
+    from server.results.render import render
+    from server.results.store import read_record
+
+    _, generated, _ = split((repo_root / "README.md").read_text())
+    records = {r.name: read_record(repo_root / "results", r.name) for r in RECIPES}
+    assert any(records.values())
+    unmarked = re.sub(r"\*\*measured at [^*]+\*\*: ", "", generated)
+    assert render(RECIPES, records, generated) == unmarked
