@@ -11,6 +11,7 @@ import datetime
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -86,6 +87,30 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
+def run_child(argv: list[str], env: dict[str, str], grace_s: float = 30.0) -> tuple[int, str]:
+    """Run a command, its stdout captured (its stderr on ours); on Ctrl-C (which the child got too)
+    or SIGTERM (passed on to it) give it ``grace_s`` to clean up (Ray, servers) before a kill."""
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+
+    def terminate(signum: int, frame: object) -> None:
+        proc.terminate()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        stdout, _ = proc.communicate()
+    except BaseException:
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return proc.returncode, stdout
+
+
 def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: str | None = None) -> dict[str, Any]:
     """Run the recipe's command (its progress on our stderr), store and return its record.
 
@@ -96,12 +121,12 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
     before, t0 = load(), time.perf_counter()
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    proc = subprocess.run(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True, check=False)
+    returncode, stdout = run_child(argv, env)
     wall = time.perf_counter() - t0
-    if proc.returncode != 0 and recipe.parse == "json":
-        raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}` exited {proc.returncode} (its stderr above)")
+    if returncode != 0 and recipe.parse == "json":
+        raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}` exited {returncode} (its stderr above)")
     try:
-        output = parse_pytest(proc.stdout, recipe.captures) if recipe.parse == "pytest" else parse_json(proc.stdout)
+        output = parse_pytest(stdout, recipe.captures) if recipe.parse == "pytest" else parse_json(stdout)
     except ValueError as e:
         raise RuntimeError(f"{recipe.name}: `{recipe.command(quick)}`: {e}") from None
     record = {
@@ -116,7 +141,7 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
         "load_after": load(),
         "started_utc": started,
         "wall_s": round(wall, 1),
-        "returncode": proc.returncode,
+        "returncode": returncode,
         "output": output,
     }
     write_atomic(out_dir / f"{recipe.name}.json", json.dumps(record, indent=1) + "\n")
