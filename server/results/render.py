@@ -68,6 +68,7 @@ def provenance(record: dict[str, Any], stale: str | None) -> str:
     load = f"load {record['load_before'][0]:g} → {record['load_after'][0]:g}" if record.get("load_before") else ""
     notes = [f"{record['commit'] or 'no commit'}" + (" + uncommitted changes" if record.get("dirty") else "")]
     notes += [load] if load else []
+    notes += [f"settings from {record['config']}, not the defaults"] if record.get("config") else []
     text = "; ".join(notes)
     if record.get("quick"):
         text = f"**quick smoke run, not the figure**: {text}"

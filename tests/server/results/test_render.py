@@ -81,6 +81,12 @@ def test_a_quick_record_says_so_and_names_its_own_command():
     assert "**quick smoke run, not the figure**" in row
 
 
+def test_a_record_measured_with_a_settings_file_names_it():
+    rec = {**record("bus", BUS), "config": "slow.toml"}
+    (row,) = table_rows(render([BY_NAME["bus"]], {"bus": rec}))
+    assert "(abc1234; load 0.5 → 1.25; settings from slow.toml, not the defaults)" in row
+
+
 def test_a_recipe_without_results_keeps_the_earlier_figure_marked_or_says_it_was_never_measured():
     soak = BY_NAME["soak"]
     previous = f"| soak, 600 s (`{soak.command().removeprefix('hexroad ')}`, 6eef7bc) | 0 crashes | 0 lost |\n"
