@@ -48,7 +48,10 @@ def staleness(record: dict[str, Any]) -> str | None:
     if not rev:
         return "measured outside a git checkout"
     recipe = BY_NAME.get(record["recipe"])
-    paths = CODE_PATHS + (("tests",) if recipe is not None and recipe.parse == "pytest" else ())  # tests are its code
+    paths: tuple[str, ...] = CODE_PATHS
+    if recipe is not None and recipe.parse == "pytest":  # the tests it runs and their shared helpers are its code too
+        paths += tuple(a for a in recipe.argv if a.startswith("tests/")) or ("tests",)
+        paths += (":(glob)tests/*.py",)
     changed = code_changed_since(ROOT, rev, paths)
     if changed is None:
         return f"measured at {rev}, a commit this checkout does not have"
