@@ -18,6 +18,7 @@ from server.results.rows import (
     roads_block,
     roads_rows,
     roads_speed_rows,
+    seed_roads_rows,
     serve_long_rows,
     serve_rows,
     sim_shadow_rows,
@@ -36,7 +37,7 @@ def cmd(text: str) -> tuple[str, ...]:
     return tuple(shlex.split(text))
 
 
-ROADS = "bench roads --scenarios lid,false-positive --controllers visual,tactile,fused --seeds 0,1,2"
+ROADS = "bench roads --controllers visual,tactile,fused --seeds 0,1,2"  # every shipped scenario (the suite)
 TERRAINS = "asphalt,grass,dirt,grass-asphalt,asphalt-dirt"
 SERVE_LONG = "bench serve --world park-straight --seconds 300 --clients 0 --browser --json"
 SPEED = "bench roads --scenarios lid,false-positive --controllers visual,fused --seeds 0,1"
@@ -98,10 +99,19 @@ RECIPES: list[Recipe] = [
     Recipe("terrain-model", cmd("bench terrain-model --workers 2 --json"), 30.0, terrain_model_rows, heavy=True),
     Recipe(
         "roads",
-        cmd(f"{ROADS} --workers 2 --json"),
-        20.0,
+        cmd(f"{ROADS} --workers 2 --out results/roads.jsonl --plots results/roads --json"),
+        90.0,
         roads_rows,
         quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
+        heavy=True,
+        block=roads_block,
+    ),
+    Recipe(
+        "roads-seed",
+        cmd(f"--config seed.toml {ROADS} --workers 2 --out results/roads-seed.jsonl --plots results/roads-seed --json"),
+        90.0,
+        seed_roads_rows,
+        quick_argv=cmd(f"--config seed.toml {ROADS_QUICK} --out results/quick/roads-seed.jsonl --json"),
         heavy=True,
         block=roads_block,
     ),

@@ -245,3 +245,9 @@ def roads_speed_rows(o: dict) -> list[Row]:
     return roads_rows(
         o, "the seed's forward speed v = c_v · path length against the constant 0.03 m/s (a settings grid)"
     )
+
+
+def seed_roads_rows(o: dict) -> list[Row]:
+    return roads_rows(
+        o, "the same suite with the seed's own configuration (server/configs/seed.toml: the seed's law, ...)"
+    )

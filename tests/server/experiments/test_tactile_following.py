@@ -1,17 +1,24 @@
 """Blind tactile road following in the closed loop (§4.2.2, Fig. 5.4): the robot heads 20° into a
 verge of park-straight, feels the border on the right side, turns away from it, and when it is back
-On, Eq. 4.6/4.8's counter-action realigns it with the road. About 20 s of wall time each."""
+On, the counter-action realigns it with the road — with the seed's law (Eq. 4.6/4.8) and with
+hexroad's default escape and realign (control/escape.py). About 20 s of wall time each."""
 
 import pytest
 
+from server.config.settings import Settings
 from server.experiments.follow import follow
 
 pytestmark = pytest.mark.slow
 
 
+@pytest.mark.parametrize("escape_turn", [0.0, 1.0], ids=["seed-law", "escape-and-realign"])
 @pytest.mark.parametrize("heading_deg, border, away", [(20.0, "Off_left", -1), (-20.0, "Off_right", 1)])
-def test_blind_robot_returns_to_the_road_and_realigns(heading_deg, border, away):
-    result, _ = follow("tactile", world="park-straight", seconds=200, start=(0.0, 0.0, heading_deg), seed=7)
+def test_blind_robot_returns_to_the_road_and_realigns(heading_deg, border, away, escape_turn):
+    settings = Settings()
+    settings.tactile.escape_turn = escape_turn
+    result, _ = follow(
+        "tactile", world="park-straight", seconds=200, start=(0.0, 0.0, heading_deg), seed=7, settings=settings
+    )
     cycles = result["cycles"]
     predicted = [c["predicted"] for c in cycles if c["predicted"] not in (None, "On")]
     assert predicted and predicted[0] == border, predicted[:5]  # the side is felt (Eq. 4.8)
