@@ -12,8 +12,9 @@ from control.fusion import FusionParams
 from control.gait.tripod import GaitParams
 from control.params import parameters
 from control.tactile import TactileParams
-from server.config.settings import ConfigError, Settings
+from server.config.settings import ConfigError, Settings, config_path
 from server.config.table import parameter_table
+from server.resources import CONFIGS_DIR
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -128,3 +129,16 @@ def test_an_out_of_bounds_parameter_is_refused_naming_the_field(section, name, v
 def test_sections_forbid_unknown_fields():
     with pytest.raises(ConfigError, match=r"gait\.max_stride"):
         Settings.load(None, gait={"max_stride": 1.0})
+
+
+def test_the_shipped_seed_configuration_is_found_by_name_and_sets_the_seeds_choices(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no seed.toml here: the shipped one
+    assert config_path("seed.toml") == config_path("seed") == CONFIGS_DIR / "seed.toml"
+    seed = Settings.load(config_path("seed.toml"))
+    assert seed.tactile.escape_turn == 0.0  # the seed's law (Eq. 4.3-4.8) alone
+    assert seed.fusion.confirm_cycles == 1 and seed.vision.forward_speed == "path"
+    assert seed.tactile.kp == Settings().tactile.kp  # the §5.2.1 constants are the defaults
+    (tmp_path / "seed.toml").write_text("[tactile]\nkp = 0.4\n")
+    assert config_path("seed.toml") == Path("seed.toml")  # a file of that name here wins
+    with pytest.raises(ConfigError, match=r"nope.toml: no such settings file \(shipped: seed.toml\)"):
+        config_path("nope.toml")
