@@ -37,8 +37,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Protocol
 
 from perception.terrain.classes import TerrainClass
+
+
+class SideIndicator(Protocol):
+    """What escape reads of the tactile controller (control.tactile.TactileController has it)."""
+
+    @property
+    def terrain(self) -> TerrainClass: ...
+
+    @property
+    def side(self) -> int: ...
 
 
 class EscapeState(StrEnum):
@@ -134,6 +145,15 @@ class BorderEscape:
         else:
             turn = -c.realign_fraction * self.escaped
         return max(-limit, min(limit, turn))
+
+    def after_cycle(
+        self, speed_m_s: float, turn_rad_s: float, dt: float, predicted: object, tactile: SideIndicator
+    ) -> None:
+        """One finished gait cycle: :meth:`moved`, then :meth:`update` with the tactile controller's
+        T_1 and s_1 if the cycle was classified (``predicted`` not None)."""
+        self.moved(speed_m_s, turn_rad_s, dt)
+        if predicted is not None:
+            self.update(tactile.terrain, tactile.side)
 
     def action(self, seed_action: float, full_turn_rad_s: float) -> float:
         """θ̇ for the next cycle [fraction of the full turn rate]; the seed's θ̇ when the rules are off."""

@@ -223,9 +223,7 @@ class Loops:
             except FeatureError as e:
                 self.log(f"features: {e}")
         self.tactile.update(predicted)
-        self.escape.moved(cycle.speed_m_s, cycle.turn_rad_s, cycle.t_end - cycle.t_start)
-        if predicted is not None:
-            self.escape.update(self.tactile.terrain, self.tactile.side)
+        self.escape.after_cycle(cycle.speed_m_s, cycle.turn_rad_s, cycle.t_end - cycle.t_start, predicted, self.tactile)
         self._update_switch()
         ticks, self.cycle_truth = self.cycle_truth, []
         truth = summarise_truth(ticks) if ticks else None
