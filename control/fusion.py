@@ -12,7 +12,13 @@ Exactly one controller steers. The switch starts in ``visual`` and
 
 * tactile → visual only when the image quality is above the high threshold **and** the terrain is
   On: ``q > quality_high and T_1 == On`` (§4.4.3; in Fig. 5.13 vision returns "not at the moment
-  the image quality raised, but rather until the On terrain has been reported").
+  the image quality raised, but rather until the On terrain has been reported"); and (hexroad's
+  addition) when vision itself led the robot off — the terrain criterion fired while the image
+  was good — only after ``retrust_cycles`` classified On cycles in a row under touch, doubled each
+  time vision leads it off again, until vision has steered ``forgive_cycles`` classified cycles on
+  the road. A vision that takes a road-coloured verge for road keeps its high image quality, and
+  without this rule the switch hands the robot back to it at the first On, to be led off again.
+  ``retrust_cycles = 0`` is the seed's hand-back.
 
 The thresholds are the seed's, with values the seed does not give chosen here:
 
@@ -85,6 +91,9 @@ class TerrainIndicators(Protocol):
 
     def non_on_run(self) -> int: ...
 
+    @property
+    def samples(self) -> int: ...
+
 
 @dataclass(frozen=True)
 class FusionParams:
@@ -112,6 +121,21 @@ class FusionParams:
         le=100,
     )
 
+    retrust_cycles: int = param(
+        4,
+        "After vision has led the robot onto the verge (terrain criterion, good image): classified On cycles in a "
+        "row under touch before it may steer again, doubled each time it does so again; 0 = the seed's hand-back at "
+        "the first On [cycles] (hexroad, §4.4.3)",
+        ge=0,
+        le=1000,
+    )
+    forgive_cycles: int = param(
+        20,
+        "Classified cycles vision steers on the road after which its past excursions are forgiven [cycles] (hexroad)",
+        ge=1,
+        le=10000,
+    )
+
     def __post_init__(self) -> None:
         if not 0 <= self.quality_low <= self.quality_high <= 1:
             raise ValueError(
@@ -135,10 +159,24 @@ class FusionSwitch:
 
     def __init__(self, params: FusionParams | None = None) -> None:
         self.params = params or FusionParams()
-        self.active = ActiveController.VISUAL
+        self.reset()
 
     def reset(self) -> None:
         self.active = ActiveController.VISUAL
+        self.required = 0  # classified On cycles in a row touch must walk before vision may steer again
+        self.on_streak = 0  # classified On cycles in a row (while touch steers) / on the road (vision)
+        self._seen = -1  # the tactile sample counter last looked at
+
+    def _count(self, tactile: TerrainIndicators) -> None:
+        """Count the new classified cycle, if there is one, into the On streak; forgive vision."""
+        n = tactile.samples
+        if n == self._seen:
+            return
+        self._seen = n
+        on = TerrainClass(tactile.terrain) is TerrainClass.ON
+        self.on_streak = self.on_streak + 1 if on else 0
+        if self.active is ActiveController.VISUAL and self.on_streak >= self.params.forgive_cycles:
+            self.required = 0
 
     def terrain_criterion(self, tactile: TerrainIndicators) -> tuple[bool, str]:
         """(fires, explanation) of §4.4.2."""
@@ -165,21 +203,30 @@ class FusionSwitch:
         q = float(quality) if quality == quality else 0.0  # NaN (no frame) counts as 0
         q_low = q < p.quality_low
         t_fires, t_why = self.terrain_criterion(tactile)
+        self._count(tactile)
         before = self.active
         if self.active is ActiveController.VISUAL:
             if q_low or t_fires:
                 self.active = ActiveController.TACTILE
-                reason = f"image quality {q:.2f} < {p.quality_low}" if q_low else t_why
+                self.on_streak = 0
+                if q_low:
+                    reason = f"image quality {q:.2f} < {p.quality_low}"
+                else:  # vision led the robot off with a good image: trust it less (retrust_cycles)
+                    self.required = min(2 * self.required, 1000) if self.required else p.retrust_cycles
+                    reason = t_why
             else:
                 reason = "vision kept"
         else:
             on = TerrainClass(tactile.terrain) is TerrainClass.ON
-            if q > p.quality_high and on:
+            trusted = self.on_streak >= self.required
+            if q > p.quality_high and on and trusted:
                 self.active = ActiveController.VISUAL
+                self.on_streak = 0
                 reason = f"image quality {q:.2f} > {p.quality_high} and terrain On"
             else:
                 reason = (
                     f"tactile kept: image quality {q:.2f} (needs > {p.quality_high}), "
                     f"terrain {TerrainClass(tactile.terrain).value} (needs On)"
+                    + ("" if trusted else f", {self.on_streak} of {self.required} On cycles since vision led off")
                 )
         return FusionDecision(self.active, self.active is not before, reason, q_low, t_fires)

@@ -142,10 +142,16 @@ class TactileController:
         self.params = params or TactileParams()
         self._history: deque[TerrainSample] = deque(maxlen=self.params.history)  # [0] = T_1, newest
         self._action = 0.0
+        self._samples = 0
 
     def reset(self) -> None:
         self._history.clear()
         self._action = 0.0
+
+    @property
+    def samples(self) -> int:
+        """How many predictions have entered the history since it was made (a counter)."""
+        return self._samples
 
     @property
     def history(self) -> tuple[TerrainSample, ...]:
@@ -172,6 +178,7 @@ class TactileController:
         if terrain is None:
             return self._action
         t = TerrainClass(terrain)
+        self._samples += 1
         p = self.params
         prev = self._history[0] if self._history else None
         s_prev = prev.sign if prev is not None else p.initial_sign

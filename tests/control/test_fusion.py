@@ -41,20 +41,50 @@ def test_nan_quality_counts_as_no_image():
     assert drive([(float("nan"), None)]) == [TC]
 
 
+SEED_HAND_BACK = FusionParams(retrust_cycles=0)
+
+
 def test_false_positive_terrain_criterion_hands_over_and_back():
     # vision good but leads onto the verge (seed Fig. 5.12): On x5, Off, Off -> tactile; On -> visual
     steps = [(0.8, ON)] * 5 + [(0.8, OFF), (0.8, OFF), (0.8, OFF), (0.8, ON)]
-    assert drive(steps) == [V] * 6 + [TC, TC, V]
+    assert drive(steps, SEED_HAND_BACK) == [V] * 6 + [TC, TC, V]
+
+
+def test_a_vision_that_led_off_steers_again_after_retrust_cycles_doubled_each_time():
+    led_off = [(0.8, ON)] * 5 + [(0.8, OFF)] * 3
+    back_on = [(0.8, ON)] * 9
+    out = drive(led_off + back_on + [(0.8, OFF)] * 3 + back_on)
+    assert out[:8] == [V] * 6 + [TC, TC]
+    assert out[8:17] == [TC] * 3 + [V] * 6  # the 4th On cycle in a row: vision again
+    assert out[17:20] == [V, TC, TC]  # led off again
+    assert out[20:29] == [TC] * 7 + [V] * 2  # now 8 On cycles first
+
+
+def test_a_bad_image_costs_vision_no_trust_and_good_steering_earns_it_back():
+    dark = [(0.1, ON)] * 3 + [(0.9, ON)]
+    assert drive(dark)[-1] is V  # back at the first On with a good image: vision did not lead off
+    sw, tac = FusionSwitch(FusionParams(retrust_cycles=4, forgive_cycles=5)), TactileController()
+    for q, t in [(0.8, ON)] * 2 + [(0.8, OFF)] * 3 + [(0.8, ON)] * 4:
+        tac.update(t)
+        sw.update(q, tac)
+    assert sw.active is V and sw.required == 4
+    for _ in range(5):
+        tac.update(ON)
+        sw.update(0.8, tac)
+    assert sw.required == 0  # five cycles on the road under vision: forgiven
+    for _ in range(3):
+        sw.update(0.8, tac)  # camera-rate updates without a new cycle count nothing
+    assert sw.on_streak == 5
 
 
 def test_lone_misclassified_cycle_is_filtered():
     # §5.4 lab run: after leaving Off_right, misclassified samples must not take vision away
     # (the real border episode itself hands over after two Off_right, and back on the first On)
     steps = [(0.8, t) for t in [ON, R, R, R, R, ON, ON, ON, L, ON, ON, OFF, ON, ON]]
-    assert drive(steps) == [V, V, TC, TC, TC] + [V] * 9
+    assert drive(steps, SEED_HAND_BACK) == [V, V, TC, TC, TC] + [V] * 9
     # the same with the seed's criteria alone lets the lone Off_left through: it is the
     # confirmation (hexroad's addition) that filters it here, the other criteria pass it
-    seed_only = FusionParams(confirm_cycles=1)
+    seed_only = FusionParams(confirm_cycles=1, retrust_cycles=0)
     out = drive(steps, seed_only)
     assert out[8] is TC
 

@@ -136,7 +136,7 @@ def test_the_shipped_seed_configuration_is_found_by_name_and_sets_the_seeds_choi
     assert config_path("seed.toml") == config_path("seed") == CONFIGS_DIR / "seed.toml"
     seed = Settings.load(config_path("seed.toml"))
     assert seed.tactile.escape_turn == 0.0  # the seed's law (Eq. 4.3-4.8) alone
-    assert seed.fusion.confirm_cycles == 1 and seed.vision.forward_speed == "path"
+    assert seed.fusion.confirm_cycles == 1 and seed.fusion.retrust_cycles == 0 and seed.vision.forward_speed == "path"
     assert seed.tactile.kp == Settings().tactile.kp  # the §5.2.1 constants are the defaults
     (tmp_path / "seed.toml").write_text("[tactile]\nkp = 0.4\n")
     assert config_path("seed.toml") == Path("seed.toml")  # a file of that name here wins
