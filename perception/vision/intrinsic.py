@@ -89,6 +89,59 @@ def invariant_fast(rgb: np.ndarray, lut: np.ndarray) -> np.ndarray:
     return cv2.transform(cv2.LUT(rgb, lut), _SUM3)
 
 
+# --- the second shadow invariant (hexroad) ----------------------------------------------------
+
+
+def shadow_direction(theta_deg: float, ratio: float) -> np.ndarray:
+    """Unit vector d in log-RGB space along which a surface moves from skylight (shade) to sunlight.
+
+    Its chromatic part is the illuminant direction **e** of Eq. 3.6, orthogonal to the invariant's
+    (θ + 90°, signed so that sunlight is the warmer side, r + g - 2b growing), its achromatic part
+    ``ratio`` times as long along (1, 1, 1)/√3: a shadow is that much darker than it is bluer.
+    """
+    t = np.deg2rad(theta_deg + 90.0)
+    e = U.T @ np.array([np.cos(t), np.sin(t)])
+    if e @ np.array([1.0, 1.0, -2.0]) < 0:
+        e = -e
+    d = e + ratio * np.ones(3) / np.sqrt(3.0)
+    return d / np.linalg.norm(d)
+
+
+def shadow_pair_weights(theta_deg: float, ratio: float) -> np.ndarray:
+    """(2, 3) weights of the two shadow invariants (I, J) on log R (Eq. 4.11 and its complement).
+
+    I = w_I · log R is Eq. 4.11 (w_I = Uᵀ (cos θ, sin θ), orthogonal to (1, 1, 1) and to e).
+    J = w_J · log R with w_J = d × w_I / |d × w_I|: orthogonal to the shadow direction d
+    (``shadow_direction``) and to w_I. Log-RGB space is 3-D, so the directions orthogonal to d
+    form a plane: I and J span it. Where the sun is blocked a pixel moves along d, so neither I nor
+    J changes; I also ignores exposure, J does not — it is the surface's brightness with the
+    shadow taken out, which tells brown dirt from grey asphalt where I cannot (their
+    chromaticities differ along e, the direction I throws away). Signed so that J grows with
+    brightness (w_J sums to > 0).
+    """
+    w_i = invariant_weights(theta_deg)
+    w_j = np.cross(shadow_direction(theta_deg, ratio), w_i)
+    w_j /= np.linalg.norm(w_j)
+    if w_j.sum() < 0:
+        w_j = -w_j
+    return np.stack([w_i, w_j])
+
+
+PAIR_SCALE = 2048.0  # shadow_pair_fast's fixed point: units of 1/2048 of a natural log (|I|, |J| < 9.6 fit int16)
+
+
+def shadow_pair_fast(rgb: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(I, J, 0) of ``shadow_pair_weights`` times ``PAIR_SCALE``, int16 (H, W, 3): one log lookup
+    table and one cv2.transform, in fixed point (rounding: ±0.5/2048 per channel's log, ~1e-3 of I).
+
+    The third channel is zero: OpenCV's 3-to-3 transform takes 0.3 ms at 640x480, its 3-to-2 1.4 ms;
+    int16 halves the transform and the band test of float32 (0.17 + 0.25 ms against 0.29 + 0.52).
+    """
+    w = np.zeros((3, 3), np.float32)
+    w[:2] = weights
+    return cv2.transform(cv2.LUT(rgb, _LOG3_S16), w)
+
+
 # --- θ calibration (Alg. 4.2) -------------------------------------------------------------------
 
 
@@ -145,6 +198,7 @@ _MIN_H = 16.0  # Scott's bin must span at least this many levels, else that angl
 _STRIDE = 127  # every 127th pixel (prime: not aligned with image rows) estimates the level range
 _LOG3 = np.ascontiguousarray(np.repeat(_LOG.astype(np.float32)[:, None, None], 3, axis=2))
 _U32 = U.astype(np.float32)
+_LOG3_S16 = np.round(_LOG3 * PAIR_SCALE).astype(np.int16)
 
 
 def chi_fast(rgb: np.ndarray) -> np.ndarray:

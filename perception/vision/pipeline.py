@@ -27,6 +27,20 @@ Intrinsic pipeline (Alg. 4.3), on an RGB uint8 (H, W, 3) frame:
    road-like invariant elsewhere (walls, sky) are not its road.
 
 The result is uint8 (H, W), 1 road and 0 not road.
+
+Mask models (``IntrinsicParams.mask_model``):
+
+- ``"seed"``: steps 2-4 on the one invariant I of Eq. 4.11, thresholded as ``threshold`` says
+  (``"fixed"`` is Alg. 4.3 exactly).
+- ``"shadow_pair"`` (default, beyond the seed): two shadow invariants, I and J
+  (``intrinsic.shadow_pair_weights``), both blind to the sun/shade change, and the road is the
+  pixels inside the bottom-centre region's band on *both*: |I - μ_I| <= k σ_I and
+  |J - μ_J| <= k σ_J with k = 1/√(p_out/2). By Chebyshev on each and the union bound, at most
+  p_out/2 + p_out/2 = p_out of the region's road falls outside, whatever the distributions (the same
+  guarantee as the one-feature band). I alone cannot tell dirt or grass from asphalt when their
+  chromaticities differ along the illuminant direction (a warmer surface looks like the road in
+  sunlight): in the simulator the one band took the brown dirt verge in as road; J, the brightness
+  with the shadow taken out, keeps it out. Measured in docs/vision.md.
 """
 
 from __future__ import annotations
@@ -37,7 +51,9 @@ import cv2
 import numpy as np
 
 from perception.vision.image import bottom_centre, check_rgb
-from perception.vision.intrinsic import invariant_fast, invariant_lut
+from perception.vision.intrinsic import invariant_fast, invariant_lut, shadow_pair_fast, shadow_pair_weights
+
+MASK_MODELS = ("shadow_pair", "seed")
 
 
 @dataclass(frozen=True)
@@ -56,6 +72,8 @@ class IntrinsicParams:
     open_px: int = 5  # size of the opening's elliptic kernel [px]; 0 = no opening
     connected_to_roi: bool = True  # redraw only the contours reaching the bottom-centre region
     roi_centre: float = 0.5  # the region's middle as a fraction of the width (0.5: centred)
+    mask_model: str = "shadow_pair"  # "shadow_pair" (I and J, hexroad) or "seed" (I alone, Eq. 4.11)
+    shadow_ratio: float = 5.45  # shadow_pair: log-brightness over log-chromaticity change of a shadow [-]
 
 
 class IntrinsicDetector:
@@ -63,7 +81,10 @@ class IntrinsicDetector:
 
     def __init__(self, params: IntrinsicParams):
         self.params = params
+        if params.mask_model not in MASK_MODELS:
+            raise ValueError(f"mask_model must be one of {MASK_MODELS}, got {params.mask_model!r}")
         self._lut = invariant_lut(params.theta_deg)
+        self._pair = shadow_pair_weights(params.theta_deg, params.shadow_ratio)
         k = int(params.blur_ksize)
         if k and k % 2 == 0:
             raise ValueError(f"blur_ksize must be odd, got {k}")
@@ -75,16 +96,19 @@ class IntrinsicDetector:
         )
 
     def invariant(self, rgb: np.ndarray) -> np.ndarray:
-        """Steps 1-2: blurred, invariant (Eq. 4.11), float32 (H, W), not scaled."""
+        """Steps 1-2: blurred, invariant, not scaled: float32 (H, W) I of Eq. 4.11 with the seed's
+        mask model, (H, W, 3) (I, J, 0) with ``shadow_pair`` (``display`` takes I of either)."""
         rgb = check_rgb(rgb)
         p = self.params
         if p.blur_sigma > 0:
             rgb = cv2.GaussianBlur(rgb, self._ksize, p.blur_sigma)
+        if p.mask_model == "shadow_pair" and p.threshold == "roi":
+            return shadow_pair_fast(rgb, self._pair)  # the weights are built once, in __init__
         return invariant_fast(rgb, self._lut)
 
     def equalised(self, rgb: np.ndarray) -> np.ndarray:
-        """Steps 1-3: blurred, invariant, scaled to 0..255 and equalised, uint8 (H, W)."""
-        return equalise(self.invariant(rgb))
+        """Steps 1-3: blurred, invariant I, scaled to 0..255 and equalised, uint8 (H, W)."""
+        return equalise(display(self.invariant(rgb)))
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray:
         return self.mask_of(self.invariant(rgb))
@@ -92,7 +116,9 @@ class IntrinsicDetector:
     def mask_of(self, inv: np.ndarray) -> np.ndarray:
         """Steps 3-8 on an invariant from ``invariant``: threshold, opening, contours (Alg. 4.3)."""
         p = self.params
-        if p.threshold == "fixed":
+        if inv.ndim == 3:  # shadow_pair: a band on I and on J
+            binary = threshold_roi_pair(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
+        elif p.threshold == "fixed":
             binary = threshold_fixed(equalise(inv), p.tau, p.invert)
         elif p.threshold == "roi":
             binary = threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
@@ -102,8 +128,14 @@ class IntrinsicDetector:
         return clean(binary, self._kernel, roi)
 
 
+def display(inv: np.ndarray) -> np.ndarray:
+    """The invariant I of ``IntrinsicDetector.invariant``'s output, (H, W): a view, not a copy."""
+    return inv[..., 0] if inv.ndim == 3 else inv
+
+
 def equalise(inv: np.ndarray) -> np.ndarray:
     """Alg. 4.1 line 13 and Alg. 4.3 line 4: the invariant scaled to 0..255 over min..max, equalised."""
+    inv = np.ascontiguousarray(inv)
     return cv2.equalizeHist(cv2.normalize(inv, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U))
 
 
@@ -129,6 +161,26 @@ def threshold_roi(
     mean, std = cv2.meanStdDev(np.ascontiguousarray(inv[rows, cols]))
     mu, half = float(mean[0, 0]), float(std[0, 0]) / np.sqrt(outside)
     return cv2.inRange(inv, mu - half, mu + half) // 255
+
+
+def threshold_roi_pair(
+    ij: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5
+) -> np.ndarray:
+    """Road = inside the bottom-centre region's band on I *and* on J, each |x - μ| <= σ / √(outside/2).
+
+    Chebyshev on each feature bounds the region's pixels outside its band by outside/2; by the
+    union bound at most ``outside`` of them fall outside either (``threshold_roi`` with two
+    features). ``ij``: (H, W, 3) int16 or float32, I, J and a channel that is not looked at.
+    """
+    if not 0 < outside <= 1:
+        raise ValueError(f"roi_outside must be in (0, 1], got {outside}")
+    rows, cols = bottom_centre(ij.shape[:2], width_frac, height_frac, centre)
+    mean, std = cv2.meanStdDev(np.ascontiguousarray(ij[rows, cols]))
+    half = std.ravel()[:2] / np.sqrt(outside / 2)
+    mu = mean.ravel()[:2]
+    lo = (float(mu[0] - half[0]), float(mu[1] - half[1]), -1e9)
+    hi = (float(mu[0] + half[0]), float(mu[1] + half[1]), 1e9)
+    return cv2.inRange(ij, lo, hi) // 255
 
 
 def clean(binary: np.ndarray, kernel: np.ndarray | None, roi: tuple[slice, slice] | None = None) -> np.ndarray:

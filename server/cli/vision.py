@@ -157,9 +157,20 @@ def run_calibrate_quality(args: argparse.Namespace) -> int:
     from server.vision.facade import save_quality_model
 
     s = Settings.load(getattr(args, "config", None))
-    model = fit((read_rgb(p) for p in args.images), min_sigma=s.quality.min_sigma)
+    q = s.quality
+    model = fit(
+        (read_rgb(p) for p in args.images),
+        min_sigma=q.min_sigma,
+        plateau=q.fit_plateau,
+        clip_level=q.clip_level,
+        min_sigma_clip=q.min_sigma_clip,
+    )
     save_quality_model(model, args.out, fitted_from=len(args.images))
-    print(json.dumps({"mu_b": model.mu_b, "sigma_b": model.sigma_b, "mu_c": model.mu_c, "sigma_c": model.sigma_c}))
+    out: dict[str, object] = {"mu_b": model.mu_b, "sigma_b": model.sigma_b}
+    out.update(mu_c=model.mu_c, sigma_c=model.sigma_c)
+    if model.b_range is not None and model.c_range is not None and model.clip_range is not None:
+        out.update(b_range=list(model.b_range), c_range=list(model.c_range), clip_range=list(model.clip_range))
+    print(json.dumps(out))
     return 0
 
 

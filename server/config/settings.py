@@ -244,6 +244,23 @@ class VisionSettings(_Section):
             "Redraw only the contours reaching the bottom-centre region (Alg. 4.3 lines 7-8); False = all contours"
         ),
     )
+    mask_model: str = Field(
+        "shadow_pair",
+        pattern="^(shadow_pair|seed)$",
+        description=(
+            "Intrinsic road model: shadow_pair = bands on both shadow invariants I and J (hexroad; "
+            "docs/vision.md), seed = the invariant I alone (Eq. 4.11), thresholded per vision.threshold"
+        ),
+    )
+    shadow_ratio: float = Field(
+        5.45,
+        ge=0.5,
+        le=50,
+        description=(
+            "shadow_pair: how much darker than bluer a shadow is, log-brightness over log-chromaticity "
+            "change from sunlight to skylight [-] (5.45: the simulator's sun and sky)"
+        ),
+    )
     colour_threshold: float = Field(
         12.0,
         gt=0,
@@ -307,6 +324,27 @@ class QualitySettings(_Section):
         gt=0,
         le=255,
         description="Smallest σ_B, σ_C a fit may give [0..255] (keeps q from collapsing on near-identical images)",
+    )
+    stride_px: int = Field(
+        2,
+        ge=1,
+        le=16,
+        description=(
+            "Brightness and contrast (Eq. 4.14-4.16) over every n-th pixel of every n-th row [px]; 1 = all pixels"
+        ),
+    )
+    clip_level: int = Field(
+        250, ge=1, le=255, description="calibrate quality: V at or above which a pixel counts as clipped [0..255]"
+    )
+    min_sigma_clip: float = Field(
+        0.05, gt=0, le=1, description="calibrate quality: smallest σ of the clipped share a fit may give [share 0..1]"
+    )
+    fit_plateau: bool = Field(
+        True,
+        description=(
+            "calibrate quality: q_B = q_C = 1 over the good images' range, Gaussian tails outside, and the "
+            "clipped share's q_S likewise (hexroad); False = the seed's Gaussians peaked at the mean (Eq. 4.17)"
+        ),
     )
 
 

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from enum import StrEnum
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from perception.vision.pipeline import equalise
 from server.robot.interfaces import Frame
 
 
@@ -60,7 +62,7 @@ class VisionView:
     frame_index: int
     t: float
     mask: np.ndarray
-    invariant: np.ndarray | None  # the intrinsic image (H, W) uint8, when the intrinsic method ran
+    invariant_raw: np.ndarray | None  # the intrinsic image (H, W) as computed (float), when the intrinsic method ran
     path_rows: np.ndarray  # row indices with a path
     path_centers: np.ndarray  # centre column per such row
     omega: float
@@ -75,7 +77,7 @@ class VisionView:
             frame_index=frame.index,
             t=frame.t,
             mask=res.mask,
-            invariant=res.invariant,
+            invariant_raw=res.invariant_raw,
             path_rows=res.path.rows,
             path_centers=res.path.centers,
             omega=res.omega,
@@ -83,6 +85,12 @@ class VisionView:
             quality=res.quality,
             method=res.method,
         )
+
+    @cached_property
+    def invariant(self) -> np.ndarray | None:
+        """The intrinsic image scaled and equalised for display, uint8 (H, W): computed by the viewer
+        that asks (once per view), not in the control loop (issue 13: 0.3 ms of the vision tick)."""
+        return None if self.invariant_raw is None else equalise(self.invariant_raw)
 
 
 @dataclass(frozen=True)

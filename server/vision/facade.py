@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from perception.vision.image import ImageError, check_rgb
 from perception.vision.intrinsic import calibrate_theta
 from perception.vision.path import Path as RoadPath
 from perception.vision.path import find_path
-from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams, equalise
+from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams, display, equalise
 from perception.vision.quality import QualityModel
 from server.resources import MODELS_DIR
 
@@ -47,9 +48,35 @@ def load_quality_model(path: str | Path | None = None) -> QualityModel:
     except json.JSONDecodeError as e:
         raise ModelFileError(f"{p}: malformed JSON: {e}") from None
     try:
-        return QualityModel(*(float(data[k]) for k in ("mu_b", "sigma_b", "mu_c", "sigma_c")))
+        mu_b, sigma_b, mu_c, sigma_c = (float(data[k]) for k in ("mu_b", "sigma_b", "mu_c", "sigma_c"))
+        model = QualityModel(
+            mu_b,
+            sigma_b,
+            mu_c,
+            sigma_c,
+            b_range=_range(data.get("b_range")),
+            c_range=_range(data.get("c_range")),
+            clip_range=_range(data.get("clip_range")),
+        )
+        if "sigma_clip" in data:
+            model = replace(model, sigma_clip=float(data["sigma_clip"]))
+        if "clip_level" in data:
+            model = replace(model, clip_level=int(data["clip_level"]))
+        return model
     except (KeyError, TypeError, ValueError) as e:
-        raise ModelFileError(f"{p}: quality model needs numbers mu_b, sigma_b, mu_c, sigma_c ({e})") from None
+        raise ModelFileError(
+            f"{p}: quality model needs numbers mu_b, sigma_b, mu_c, sigma_c and optionally "
+            f"b_range, c_range, clip_range = [low, high], sigma_clip, clip_level ({e})"
+        ) from None
+
+
+def _range(v: object) -> tuple[float, float] | None:
+    """A plateau [low, high] of a model file, or None (the seed's Gaussian peak)."""
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != 2:
+        raise ValueError(f"a range is [low, high], got {v!r}")
+    return float(v[0]), float(v[1])
 
 
 def save_quality_model(model: QualityModel, path: str | Path, **provenance: object) -> None:
@@ -59,6 +86,12 @@ def save_quality_model(model: QualityModel, path: str | Path, **provenance: obje
         "mu_c": model.mu_c,
         "sigma_c": model.sigma_c,
     }
+    if model.b_range is not None:
+        data["b_range"] = list(model.b_range)
+    if model.c_range is not None:
+        data["c_range"] = list(model.c_range)
+    if model.clip_range is not None:
+        data.update(clip_range=list(model.clip_range), sigma_clip=model.sigma_clip, clip_level=model.clip_level)
     data.update(provenance)
     Path(path).write_text(json.dumps(data, indent=2) + "\n")
 
@@ -74,7 +107,13 @@ class VisionResult:
     quality: float
     theta_deg: float | None
     method: str
-    invariant: np.ndarray | None = None  # the equalised invariant the intrinsic mask came from, uint8 (display)
+    invariant_raw: np.ndarray | None = None  # the invariant (Eq. 4.11) the intrinsic mask came from, float32
+
+    @cached_property
+    def invariant(self) -> np.ndarray | None:
+        """The invariant scaled and equalised for display, uint8 (H, W), made when first asked for: the
+        viewers ask, the control loop does not (it cost 0.3 ms of the 3.5 ms tick at 640x480)."""
+        return None if self.invariant_raw is None else equalise(self.invariant_raw)
 
 
 class Vision:
@@ -82,7 +121,7 @@ class Vision:
 
     def __init__(self, vision, quality, theta_deg: float | None = None):
         self.s = vision
-        self.quality_model = load_quality_model(quality.model_file)
+        self.quality_model = replace(load_quality_model(quality.model_file), stride=quality.stride_px)
         self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
         self._detector: IntrinsicDetector | None = None
         self._colour: AutonomousColour | None = None
@@ -111,6 +150,8 @@ class Vision:
             "roi_outside": s.roi_outside,
             "open_px": s.open_px,
             "connected_to_roi": s.connected_to_roi,
+            "mask_model": s.mask_model,
+            "shadow_ratio": s.shadow_ratio,
         }
         kw.update(over)
         return IntrinsicParams(**kw)
@@ -186,11 +227,11 @@ class Vision:
             empty = np.zeros((2, 2), np.uint8)
             return VisionResult(empty, find_path(empty, 1, 1, 0), 0.0, 0.0, 0.0, self.theta_deg, method)
         invariant = None
-        if method == "intrinsic":  # the invariant once: for the mask, and equalised for the viewers
+        if method == "intrinsic":  # the invariant once: for the mask, and kept for the viewers
             det = self.detector()
             inv = det.invariant(img)
             mask = det.mask_of(inv)
-            invariant = equalise(inv)
+            invariant = display(inv)
         elif method == "colour":
             mask = self.colour()(img)
         else:
