@@ -108,3 +108,43 @@ def test_calibrate_constant_and_bad_images():
         it.calibrate_theta(np.zeros((0, 10, 3), np.uint8))
     with pytest.raises(ValueError):
         it.calibrate_theta([])
+
+
+def test_shadow_pair_weights_are_orthonormal_to_the_shadow_and_start_with_eq_4_11():
+    from perception.vision.intrinsic import invariant_weights, shadow_direction, shadow_pair_weights
+
+    for theta, ratio in ((158.0, 5.45), (0.0, 3.0), (121.0, 8.0)):
+        w = shadow_pair_weights(theta, ratio)
+        d = shadow_direction(theta, ratio)
+        assert np.allclose(w[0], invariant_weights(theta))  # I is Eq. 4.11
+        assert np.allclose(w @ d, 0.0, atol=1e-12)  # neither changes along the shadow direction
+        assert np.allclose(w @ w.T, np.eye(2), atol=1e-12)
+        assert w[1].sum() > 0  # J grows with brightness
+        # d: warmer in sunlight (r + g - 2b grows) and brighter, `ratio` times more than warmer
+        chroma = d - d.mean()
+        assert chroma @ np.array([1.0, 1.0, -2.0]) > 0 and d.mean() > 0
+        assert np.linalg.norm(d.mean() * np.ones(3)) / np.linalg.norm(chroma) == pytest.approx(ratio)
+
+
+def test_a_shadow_along_d_changes_neither_i_nor_j_but_a_brown_surface_changes_j():
+    """Hand-built pixels: asphalt lit, the same asphalt shaded (log R - 1.2 d, i.e. ~3.5x darker and
+    bluer), and dirt whose log-chromaticity differs from the asphalt's only along e (same I)."""
+    from perception.vision.intrinsic import PAIR_SCALE, shadow_direction, shadow_pair_fast, shadow_pair_weights
+
+    theta, ratio = 158.0, 5.45
+    w = shadow_pair_weights(theta, ratio)
+    d = shadow_direction(theta, ratio)
+    log_lit = np.log(np.array([150.0, 145.0, 140.0]) / 255)
+    log_shade = log_lit - 1.2 * d
+    chroma_d = d - d.mean()
+    log_dirt = log_lit + 0.6 * chroma_d / np.linalg.norm(chroma_d)  # warmer, same brightness
+    ij_lit, ij_shade, ij_dirt = (w @ x for x in (log_lit, log_shade, log_dirt))
+    assert np.allclose(ij_shade, ij_lit, atol=1e-12)
+    assert ij_dirt[0] == pytest.approx(ij_lit[0], abs=1e-12)  # I cannot tell dirt from asphalt
+    assert abs(ij_dirt[1] - ij_lit[1]) > 0.05  # J can
+    # the fixed-point fast path agrees with the float weights to the rounding of the log table
+    px = np.array([[[150, 145, 140], [40, 90, 200], [1, 255, 30]]], np.uint8)
+    fast = shadow_pair_fast(px, w).astype(np.float64) / PAIR_SCALE
+    exact = np.log(np.maximum(px, 1) / 255.0) @ w.T
+    assert np.allclose(fast[..., :2], exact, atol=3e-3)
+    assert np.all(fast[..., 2] == 0)

@@ -132,3 +132,51 @@ def test_one_invariant_gives_the_mask_and_the_viewers_image(scene, threshold):
     assert np.array_equal(r.mask, det(scene.rgb))
     assert r.invariant is not None and np.array_equal(r.invariant, det.equalised(scene.rgb))
     assert vis.process(scene.rgb, "colour").invariant is None
+
+
+def _road_with_verge(shadow_on_road: bool):
+    """Grey asphalt on the left 2/3 (a band of it in shadow: ~3.5x darker and bluer, along the shadow
+    direction d), on the right a brown verge whose log-chromaticity differs from the asphalt's along
+    the illuminant direction only: the same I, another J."""
+    from perception.vision.intrinsic import shadow_direction
+
+    d = shadow_direction(158.0, 5.45)
+    chroma = (d - d.mean()) / np.linalg.norm(d - d.mean())
+    lit = np.log(np.array([120.0, 115.0, 110.0]) / 255)
+    img = np.empty((120, 180, 3))
+    img[:, :120] = lit
+    if shadow_on_road:
+        img[40:70, :120] = lit - 1.2 * d
+    img[:, 120:] = lit + 0.7 * chroma
+    rng = np.random.default_rng(1)
+    rgb = np.clip(255 * np.exp(img) + rng.normal(0, 1.5, img.shape), 0, 255).astype(np.uint8)
+    return rgb
+
+
+@pytest.mark.parametrize("shadow", [False, True])
+def test_shadow_pair_keeps_a_verge_of_the_roads_invariant_out_the_seed_does_not(shadow):
+    rgb = _road_with_verge(shadow)
+    pair = IntrinsicDetector(IntrinsicParams(theta_deg=158.0, roi_centre=1 / 3, open_px=0))(rgb)
+    seed = IntrinsicDetector(IntrinsicParams(theta_deg=158.0, roi_centre=1 / 3, open_px=0, mask_model="seed"))(rgb)
+    road, verge = (slice(None), slice(3, 117)), (slice(None), slice(123, 180))
+    assert pair[road].mean() > 0.97 and pair[verge].mean() < 0.03, (pair[road].mean(), pair[verge].mean())
+    assert seed[verge].mean() > 0.9  # I alone: the verge is road
+
+
+def test_pair_band_leaves_out_at_most_p_of_the_region_whatever_the_distribution():
+    """Chebyshev on I and on J, union bound: <= p_out of the bottom-centre region outside the bands."""
+    from perception.vision.image import bottom_centre
+    from perception.vision.pipeline import threshold_roi_pair
+
+    rng = np.random.default_rng(3)
+    ij = np.zeros((90, 120, 3), np.float32)
+    ij[..., 0] = rng.standard_cauchy((90, 120))  # heavy tails
+    ij[..., 1] = rng.exponential(1.0, (90, 120)) ** 3
+    for p in (0.05, 0.2, 0.5):
+        m = threshold_roi_pair(ij, 1 / 3, 1 / 6, p)
+        rows, cols = bottom_centre(ij.shape[:2], 1 / 3, 1 / 6)
+        assert 1 - m[rows, cols].mean() <= p
+        mean, std = ij[rows, cols, 0].mean(), ij[rows, cols, 0].std()
+        k = 1 / np.sqrt(p / 2)
+        inside_i = np.abs(ij[..., 0] - mean) <= k * std
+        assert np.all(m[~inside_i] == 0)  # nothing outside the I band is road

@@ -21,28 +21,10 @@ mujoco = pytest.importorskip("mujoco")
 from server.config.settings import Settings  # noqa: E402
 from server.robot.sim.backend import SIM_THETA_DEG  # noqa: E402
 from server.vision.facade import Vision  # noqa: E402
+from server.vision.sim_frames import road_truth  # noqa: E402
 
 # The shadow_frame fixture renders the whole road once: under xdist the module stays on one worker.
 pytestmark = pytest.mark.xdist_group("sim_shadow")
-
-
-def road_truth(robot, world, width, height, ground_z):
-    """bool (H, W): the pixel's ray meets the ground plane z = ground_z on the road."""
-    cid = robot.model.camera("front").id
-    pos = robot.data.cam_xpos[cid].copy()
-    rot = robot.data.cam_xmat[cid].reshape(3, 3)
-    f = (height / 2) / np.tan(np.deg2rad(robot.model.cam_fovy[cid]) / 2)
-    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
-    # MuJoCo camera frame: x right, y up, looking along -z; image rows from the top
-    dirs = np.stack([(u - width / 2) / f, -(v - height / 2) / f, -np.ones_like(u)], axis=-1) @ rot.T
-    down = dirs[..., 2] < -1e-6
-    t = np.where(down, (ground_z - pos[2]) / np.where(down, dirs[..., 2], -1.0), np.nan)
-    hit = down & (t < 30.0)
-    xy = pos[:2] + t[..., None] * dirs[..., :2]
-    truth = np.zeros((height, width), bool)
-    names = world.terrain_at(xy[hit])
-    truth[hit] = np.array([n == world.road_terrain for n in names])
-    return truth
 
 
 def step_score(rgb):

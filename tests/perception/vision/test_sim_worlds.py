@@ -1,0 +1,80 @@
+"""The vision on rendered frames of every shipped world and of the vision test world under other suns.
+
+Frames: ``server.vision.sim_frames.clear_frames`` (random poses on the road, fixed seed), ground
+truth from the world geometry. Image quality with the simulated camera's model must rate every
+clear frame >= 0.8 and every camera fault < 0.3 (the fusion's quality_low); the road mask of the
+default ``shadow_pair`` model must keep the dirt verge of tests/perception/vision/worlds/
+vision-winding-dirt.toml out where the seed's one-invariant band takes it in (issue 14).
+"""
+
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from server.config.settings import Settings
+from server.robot.sim.backend import SIM_QUALITY_MODEL, SIM_THETA_DEG
+from server.robot.sim.camera import apply_fault
+from server.robot.sim.world import shipped_worlds
+from server.vision.facade import Vision, load_quality_model
+
+pytestmark = pytest.mark.xdist_group("sim_worlds")
+
+WINDING = Path(__file__).parent / "worlds" / "vision-winding-dirt.toml"
+
+
+def frames(world, n, sun=None):
+    from server.vision.sim_frames import clear_frames
+
+    try:
+        return list(clear_frames(world, n, seed=7, sun=sun))
+    except RuntimeError as e:  # no OpenGL context on this machine
+        pytest.skip(f"no MuJoCo rendering: {e}")
+
+
+def iou(a, b):
+    a, b = a > 0, b > 0
+    return np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b))
+
+
+@pytest.mark.parametrize("world", shipped_worlds())
+def test_quality_is_high_on_clear_frames_and_low_under_every_fault(world):
+    m = load_quality_model(SIM_QUALITY_MODEL)
+    rng = np.random.default_rng(0)
+    for rgb, _ in frames(world, 3):
+        assert m.quality(rgb) >= 0.8, world
+        for fault in ("lens_covered", "darkness", "overexposure"):
+            assert m.quality(apply_fault(rgb, fault, rng)) < 0.3, (world, fault)
+    assert m.quality_or_zero(None) == 0.0  # frames stop: no image, q = 0
+
+
+@pytest.mark.parametrize("sun", [(300.0, 20.0), (90.0, 60.0)])
+def test_shadow_pair_keeps_the_dirt_verge_out_the_seed_takes_it_in(sun):
+    s = Settings()
+    seed = s.model_copy(deep=True)
+    seed.vision.mask_model = "seed"
+    pair_vis = Vision(s.vision, s.quality, theta_deg=SIM_THETA_DEG)
+    seed_vis = Vision(seed.vision, seed.quality, theta_deg=SIM_THETA_DEG)
+    iou_pair, iou_seed, verge, in_pair, in_seed = [], [], 0, 0, 0
+    for rgb, truth in frames(WINDING, 6, sun):
+        a, b = pair_vis.mask(rgb) > 0, seed_vis.mask(rgb) > 0
+        iou_pair.append(iou(a, truth))
+        iou_seed.append(iou(b, truth))
+        # the verge taken in: not-road ground of the lower half (no sky there) that the mask calls road
+        h = truth.shape[0] // 2
+        off = ~truth[h:]
+        verge += np.count_nonzero(off)
+        in_pair += np.count_nonzero(a[h:] & off)
+        in_seed += np.count_nonzero(b[h:] & off)
+    pair, one = np.array(iou_pair), np.array(iou_seed)
+    print(
+        f"sun {sun}: IoU shadow_pair {pair.round(2)} seed {one.round(2)}; "
+        f"verge as road {in_pair}/{verge} {in_seed}/{verge}"
+    )
+    assert pair.mean() >= 0.9 and pair.mean() > one.mean(), (pair, one)
+    assert verge > 0 and in_pair < 0.5 * in_seed, (in_pair, in_seed, verge)
