@@ -39,7 +39,7 @@ def frames(world, n, sun=None):
 
 def iou(a, b):
     a, b = a > 0, b > 0
-    return np.count_nonzero(a & b) / max(1, np.count_nonzero(a | b))
+    return np.count_nonzero(a & b) / max(1, int(np.count_nonzero(a | b)))
 
 
 @pytest.mark.parametrize("world", shipped_worlds())
@@ -68,9 +68,9 @@ def test_shadow_pair_keeps_the_dirt_verge_out_the_seed_takes_it_in(sun):
         # the verge taken in: not-road ground of the lower half (no sky there) that the mask calls road
         h = truth.shape[0] // 2
         off = ~truth[h:]
-        verge += np.count_nonzero(off)
-        in_pair += np.count_nonzero(a[h:] & off)
-        in_seed += np.count_nonzero(b[h:] & off)
+        verge += int(np.count_nonzero(off))
+        in_pair += int(np.count_nonzero(a[h:] & off))
+        in_seed += int(np.count_nonzero(b[h:] & off))
     pair, one = np.array(iou_pair), np.array(iou_seed)
     print(
         f"sun {sun}: IoU shadow_pair {pair.round(2)} seed {one.round(2)}; "
