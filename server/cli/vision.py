@@ -176,15 +176,16 @@ def run_calibrate_quality(args: argparse.Namespace) -> int:
 
 def bench_vision(width: int = 640, height: int = 480, frames: int = 300, settings: Settings | None = None) -> dict:
     """Frames/s of exactly the runtime's vision tick, ``Vision.process`` (frame -> mask -> path ->
-    (ω, v) -> image quality q; intrinsic also equalises the invariant for the viewers; colour
-    relearns its table every ``vision.colour_refresh_frames``), over a stream of synthetic
+    (ω, v) -> image quality q; colour relearns its table every ``vision.colour_refresh_frames``;
+    the invariant's equalisation for the viewers is the viewers' work now, timed apart as
+    ``equalise_for_viewers``), over a stream of synthetic
     two-illuminant frames, cv2 single-threaded (``fps`` wall clock, ``cpu_fps`` per CPU second);
     then each stage alone (``stages_ms``: CPU time per call)."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.image import bottom_centre
-    from perception.vision.intrinsic import calibrate_theta, invariant_fast
-    from perception.vision.pipeline import clean, equalise, threshold_fixed, threshold_roi
+    from perception.vision.intrinsic import calibrate_theta, invariant_fast, shadow_pair_fast
+    from perception.vision.pipeline import clean, display, equalise, threshold_fixed, threshold_roi, threshold_roi_pair
     from perception.vision.synthetic import render
     from server.vision.facade import Vision
 
@@ -228,9 +229,15 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         return out
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
-    inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
-    stage("equalise_for_viewers", lambda: equalise(inv))
-    if p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
+    pair = p.mask_model == "shadow_pair" and p.threshold == "roi"
+    if pair:  # the two shadow invariants (I, J) in one transform
+        inv = stage("invariant", lambda: shadow_pair_fast(blurred, det._pair))
+    else:
+        inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
+    stage("equalise_for_viewers", lambda: equalise(display(inv)))  # not in the tick: the viewers do it
+    if pair:
+        binary = stage("threshold", lambda: threshold_roi_pair(inv, p.roi_width, p.roi_height, p.roi_outside))
+    elif p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
         binary = stage("threshold", lambda: threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside))
     else:
         eq = equalise(inv)
@@ -254,6 +261,7 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         "stages_ms": {k: round(v, 4) for k, v in stages.items()},
         "calibrate_ms": round(calibrate_ms, 1),
         "theta_deg": theta,
+        "mask_model": vs.mask_model,
     }
 
 

@@ -135,3 +135,13 @@ def test_shipped_sim_model_rates_the_camera_faults_below_the_switch():
     clear = render(320, 240, seed=3).rgb
     for fault in ("lens_covered", "darkness", "overexposure"):
         assert m.quality(apply_fault(clear, fault, rng)) < 0.3, fault
+
+
+def test_subsample_takes_every_nth_pixel_of_every_nth_row():
+    from perception.vision.quality import subsample
+
+    rng = np.random.default_rng(4)
+    for shape in ((480, 640, 3), (7, 9, 3)):  # the fast resize and the odd-size copy
+        img = rng.integers(0, 256, shape, dtype=np.uint8)
+        for k in (2, 3):
+            assert np.array_equal(subsample(img, k), img[::k, ::k]), (shape, k)
