@@ -156,8 +156,8 @@ def fit(
     ``min_sigma`` [0..255] keeps a Gaussian from collapsing when the images are nearly identical.
     ``plateau``: also the flat tops, [min, max] of the good images' B̄ and C_RMS (every good image
     then has q = 1; outside, the seed's Gaussian of the sample std falls off from the nearer end),
-    and q_S likewise from their clipped shares (pixels with V >= ``clip_level``; its std at least
-    ``min_sigma_clip``).
+    and q_S from their clipped shares (pixels with V >= ``clip_level``): 1 from none up to the largest
+    share of a good image, its std (at least ``min_sigma_clip``) as the tail.
     """
     b, c, s = [], [], []
     for im in images:
@@ -173,7 +173,7 @@ def fit(
         sigma_c=max(float(np.std(c, ddof=1)), min_sigma),
         b_range=(float(min(b)), float(max(b))) if plateau else None,
         c_range=(float(min(c)), float(max(c))) if plateau else None,
-        clip_range=(float(min(s)), float(max(s))) if plateau else None,
+        clip_range=(0.0, float(max(s))) if plateau else None,  # one-sided: less clipping is never worse
         sigma_clip=max(float(np.std(s, ddof=1)), min_sigma_clip),
         clip_level=clip_level,
     )
