@@ -39,7 +39,7 @@ def subsample(rgb: np.ndarray, stride: int = 1) -> np.ndarray:
     """Every ``stride``-th pixel of every ``stride``-th row, contiguous (1: the image itself).
 
     The means of Eq. 4.14-4.16 over a regular grid of a frame estimate those over all its pixels;
-    at stride 2 on the simulated and the road frames B̄ and C_RMS moved by < 0.3 of 255 (tests), and
+    at stride 2 on the synthetic frame B̄ and C_RMS move by < 0.5 of 255 (test), and
     the quality costs a quarter."""
     rgb = check_rgb(rgb)
     if stride < 1:
