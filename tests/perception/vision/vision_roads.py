@@ -3,7 +3,7 @@
 The folder is never part of the repository; ``roads_dir()`` is None when it is absent and the
 tests using it skip. Run from the repository root for
 the table of docs/vision.md:
-``.venv/bin/python tests/perception/vision/vision_roads.py``.
+``.venv/bin/python tests/perception/vision/vision_roads.py [shadow_pair|seed]`` (the mask model).
 """
 
 from __future__ import annotations
@@ -147,10 +147,17 @@ def table(rows: list[dict]) -> str:
 
 
 if __name__ == "__main__":
+    import sys
+
+    from server.config.settings import Settings
+
     d = roads_dir()
     if d is None:
         raise SystemExit("no ../shared/data/roads (set HEXROAD_ROADS_DIR)")
-    rows = evaluate(d)
+    settings = Settings()
+    if len(sys.argv) > 1:  # the intrinsic mask model: shadow_pair (default) or seed
+        settings.vision.mask_model = sys.argv[1]
+    rows = evaluate(d, settings)
     for r in rows:
         print(
             f"{r['source']:12s} {r['name']:22s} shadow={int(r['shadowed'])} θ={r['theta_deg']:5.1f} "
