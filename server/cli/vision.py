@@ -157,23 +157,35 @@ def run_calibrate_quality(args: argparse.Namespace) -> int:
     from server.vision.facade import save_quality_model
 
     s = Settings.load(getattr(args, "config", None))
-    model = fit((read_rgb(p) for p in args.images), min_sigma=s.quality.min_sigma)
+    q = s.quality
+    model = fit(
+        (read_rgb(p) for p in args.images),
+        min_sigma=q.min_sigma,
+        plateau=q.fit_plateau,
+        clip_level=q.clip_level,
+        min_sigma_clip=q.min_sigma_clip,
+    )
     save_quality_model(model, args.out, fitted_from=len(args.images))
-    print(json.dumps({"mu_b": model.mu_b, "sigma_b": model.sigma_b, "mu_c": model.mu_c, "sigma_c": model.sigma_c}))
+    out: dict[str, object] = {"mu_b": model.mu_b, "sigma_b": model.sigma_b}
+    out.update(mu_c=model.mu_c, sigma_c=model.sigma_c)
+    if model.b_range is not None and model.c_range is not None and model.clip_range is not None:
+        out.update(b_range=list(model.b_range), c_range=list(model.c_range), clip_range=list(model.clip_range))
+    print(json.dumps(out))
     return 0
 
 
 def bench_vision(width: int = 640, height: int = 480, frames: int = 300, settings: Settings | None = None) -> dict:
     """Frames/s of exactly the runtime's vision tick, ``Vision.process`` (frame -> mask -> path ->
-    (ω, v) -> image quality q; intrinsic also equalises the invariant for the viewers; colour
-    relearns its table every ``vision.colour_refresh_frames``), over a stream of synthetic
+    (ω, v) -> image quality q; colour relearns its table every ``vision.colour_refresh_frames``;
+    the invariant's equalisation for the viewers is the viewers' work now, timed apart as
+    ``equalise_for_viewers``), over a stream of synthetic
     two-illuminant frames, cv2 single-threaded (``fps`` wall clock, ``cpu_fps`` per CPU second);
     then each stage alone (``stages_ms``: CPU time per call)."""
     from control.visual import steering
     from perception.vision.colour import colour_mask, learn_bottom_centre
     from perception.vision.image import bottom_centre
-    from perception.vision.intrinsic import calibrate_theta, invariant_fast
-    from perception.vision.pipeline import clean, equalise, threshold_fixed, threshold_roi
+    from perception.vision.intrinsic import calibrate_theta, invariant_fast, shadow_pair_fast
+    from perception.vision.pipeline import clean, display, equalise, threshold_fixed, threshold_roi, threshold_roi_pair
     from perception.vision.synthetic import render, true_theta_deg
     from server.vision.facade import Vision
 
@@ -217,9 +229,15 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         return out
 
     blurred = stage("blur", lambda: cv2.GaussianBlur(rgb, det._ksize, p.blur_sigma))
-    inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
-    stage("equalise_for_viewers", lambda: equalise(inv))
-    if p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
+    pair = p.mask_model == "shadow_pair" and p.threshold == "roi"
+    if pair:  # the two shadow invariants (I, J) in one transform
+        inv = stage("invariant", lambda: shadow_pair_fast(blurred, det._pair))
+    else:
+        inv = stage("invariant", lambda: invariant_fast(blurred, det._lut))
+    stage("equalise_for_viewers", lambda: equalise(display(inv)))  # not in the tick: the viewers do it
+    if pair:
+        binary = stage("threshold", lambda: threshold_roi_pair(inv, p.roi_width, p.roi_height, p.roi_outside))
+    elif p.threshold == "roi":  # on the invariant: equalisation is monotone and does not change the mask
         binary = stage("threshold", lambda: threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside))
     else:
         eq = equalise(inv)
@@ -245,6 +263,7 @@ def bench_vision(width: int = 640, height: int = 480, frames: int = 300, setting
         "theta_deg": theta,
         "theta_true_deg": round(true_theta_deg(), 2),  # of the synthetic two-illuminant scene
         "theta_error_deg": round(abs((theta - true_theta_deg() + 90) % 180 - 90), 2),
+        "mask_model": vs.mask_model,
     }
 
 
