@@ -9,7 +9,8 @@ Escape and realign steers on the same predictions, with two rules:
 
 * **escape** — while the newest terrain T_1 is not On, turn away at ``escape_turn`` (a fraction of
   the gait's full turn rate, as θ̇ of Eq. 4.3) in the direction s_1 of Eq. 4.8 (Off_left: clockwise,
-  Off_right: counter-clockwise; Off keeps the previous side), by at most ``escape_max_deg`` from
+  Off_right: counter-clockwise; Off keeps the side of the last border felt — not Eq. 4.8's s_1,
+  which the return to On flips for the seed's counter-action — and +1 before any), by at most ``escape_max_deg`` from
   the heading at which the border was felt, then straight on until the road is felt again (the
   classification lags a cycle or more: turning on until then overshoots by one turn per lagging
   cycle);
@@ -28,7 +29,7 @@ the road, so the estimated direction leans away from the verge: a bias to the sa
 ``escape_turn = 0`` switches the rules off: the seed's law steers alone.
 
 Pure state machine: call :meth:`BorderEscape.moved` after every gait cycle with its commanded
-motion, :meth:`BorderEscape.update` after every classified one with T_1 and s_1, and read
+motion, :meth:`BorderEscape.update` after every classified one with T_1, and read
 :meth:`BorderEscape.action` for the next cycle's turn.
 """
 
@@ -37,19 +38,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol
 
 from perception.terrain.classes import TerrainClass
-
-
-class SideIndicator(Protocol):
-    """What escape reads of the tactile controller (control.tactile.TactileController has it)."""
-
-    @property
-    def terrain(self) -> TerrainClass: ...
-
-    @property
-    def side(self) -> int: ...
 
 
 class EscapeState(StrEnum):
@@ -118,8 +108,8 @@ class BorderEscape:
                 self.owed = 0.0
                 self.state = EscapeState.ROAD
 
-    def update(self, terrain: TerrainClass | str, side: int) -> None:
-        """A classified cycle: T_1 and its sign s_1 of Eq. 4.8 (+1 = turn counter-clockwise)."""
+    def update(self, terrain: TerrainClass | str) -> None:
+        """A classified cycle: the newest terrain T_1."""
         t = TerrainClass(terrain)
         here, before = (self.x, self.y), self.last_classified
         self.last_classified = here
@@ -128,7 +118,11 @@ class BorderEscape:
                 self.state = EscapeState.ESCAPE
                 self.entry = _midpoint(before, here)
                 self.escaped = 0.0
-            self.side = 1 if side >= 0 else -1
+            if t is TerrainClass.OFF_LEFT:
+                self.side = -1
+            elif t is TerrainClass.OFF_RIGHT:
+                self.side = 1
+            # Off: the side of the last border felt (before any: +1, Eq. 4.8's initial sign)
             return
         if self.state is EscapeState.ESCAPE:
             self.owed = self._realign_angle(_midpoint(before, here))
@@ -146,14 +140,11 @@ class BorderEscape:
             turn = -c.realign_fraction * self.escaped
         return max(-limit, min(limit, turn))
 
-    def after_cycle(
-        self, speed_m_s: float, turn_rad_s: float, dt: float, predicted: object, tactile: SideIndicator
-    ) -> None:
-        """One finished gait cycle: :meth:`moved`, then :meth:`update` with the tactile controller's
-        T_1 and s_1 if the cycle was classified (``predicted`` not None)."""
+    def after_cycle(self, speed_m_s: float, turn_rad_s: float, dt: float, predicted: TerrainClass | str | None) -> None:
+        """One finished gait cycle: :meth:`moved`, then :meth:`update` if it was classified."""
         self.moved(speed_m_s, turn_rad_s, dt)
         if predicted is not None:
-            self.update(tactile.terrain, tactile.side)
+            self.update(predicted)
 
     def action(self, seed_action: float, full_turn_rad_s: float) -> float:
         """θ̇ for the next cycle [fraction of the full turn rate]; the seed's θ̇ when the rules are off."""

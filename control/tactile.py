@@ -164,11 +164,6 @@ class TactileController:
         return self._history[0].terrain if self._history else TerrainClass.ON
 
     @property
-    def side(self) -> int:
-        """s_1 of Eq. 4.8, the newest sample's sign (+1 = away by turning counter-clockwise)."""
-        return self._history[0].sign if self._history else self.params.initial_sign
-
-    @property
     def action(self) -> float:
         """θ̇ of Eq. 4.3 [fraction of the gait's full turn rate] (+ = counter-clockwise)."""
         return self._action

@@ -223,7 +223,7 @@ class Loops:
             except FeatureError as e:
                 self.log(f"features: {e}")
         self.tactile.update(predicted)
-        self.escape.after_cycle(cycle.speed_m_s, cycle.turn_rad_s, cycle.t_end - cycle.t_start, predicted, self.tactile)
+        self.escape.after_cycle(cycle.speed_m_s, cycle.turn_rad_s, cycle.t_end - cycle.t_start, predicted)
         self._update_switch()
         ticks, self.cycle_truth = self.cycle_truth, []
         truth = summarise_truth(ticks) if ticks else None

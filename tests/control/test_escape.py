@@ -16,18 +16,18 @@ CFG = EscapeConfig(
 
 def test_off_switches_the_rules_off_and_the_seed_law_steers() -> None:
     e = BorderEscape(EscapeConfig(0.0, 50.0, 10.0, 0.5, 60.0))
-    e.update("Off_left", -1)
+    e.update("Off_left")
     assert e.action(0.125, 0.16) == 0.125
 
 
 def test_escape_turns_away_at_the_escape_rate_on_the_side_of_eq_4_8() -> None:
     e = BorderEscape(CFG)
-    e.update("Off_left", -1)
+    e.update("Off_left")
     assert e.state is EscapeState.ESCAPE
     assert e.action(-0.125, 0.16) == -1.0  # left legs off: clockwise at the full rate
-    e.update("Off_right", 1)
+    e.update("Off_right")
     assert e.action(0.3, 0.16) == 1.0
-    e.update("Off", 1)  # no side information: the previous side stays (Eq. 4.8)
+    e.update("Off")  # no side information: the previous side stays (Eq. 4.8)
     assert e.action(0.0, 0.16) == 1.0
 
 
@@ -46,13 +46,13 @@ def test_realign_turns_along_the_line_between_the_crossings() -> None:
     # (the crossings are 0.1428 m apart: over a 0.1 m baseline).
     e = BorderEscape(EscapeConfig(1.0, 180.0, 0.1, 0.5, 60.0))
     e.heading = 0.5
-    e.update("On", 1)
+    e.update("On")
     e.moved(0.1, 0.0, 1.0)
-    e.update("Off_left", -1)
+    e.update("Off_left")
     e.moved(0.1, -0.5, 1.0)
     e.moved(0.1, -0.5, 1.0)
     assert e.escaped == pytest.approx(-1.0)
-    e.update("On", -1)
+    e.update("On")
     assert e.state is EscapeState.REALIGN
     assert e.owed == pytest.approx(0.66866, abs=1e-5)
     assert e.action(0.0, 0.25) == pytest.approx(1.0)  # one cycle at the full 0.25 rad/s turns 0.25 rad only
@@ -66,27 +66,27 @@ def test_realign_turns_along_the_line_between_the_crossings() -> None:
 
 def test_a_short_excursion_turns_back_a_fraction_of_the_escape() -> None:
     e = BorderEscape(CFG)
-    e.update("Off_right", 1)
+    e.update("Off_right")
     e.moved(0.05, 0.4, 1.0)  # 5 cm: below the 15 cm baseline
-    e.update("On", 1)
+    e.update("On")
     assert e.owed == pytest.approx(-0.2)
 
 
 def test_the_realign_turn_is_clamped() -> None:
     e = BorderEscape(EscapeConfig(1.0, 180.0, 10.0, 1.0, 30.0))
-    e.update("Off_right", 1)
+    e.update("Off_right")
     e.moved(0.01, 2.0, 1.0)
-    e.update("On", 1)
+    e.update("On")
     assert e.owed == pytest.approx(-math.radians(30))
 
 
 def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
     e = BorderEscape(CFG)
-    e.update("Off_right", 1)
+    e.update("Off_right")
     e.clear()
     assert e.state is EscapeState.ESCAPE
     e.moved(0.05, 0.4, 1.0)
-    e.update("On", 1)
+    e.update("On")
     e.clear()
     assert (e.state, e.owed) == (EscapeState.ROAD, 0.0)
 
@@ -98,9 +98,19 @@ def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
     e = BorderEscape(EscapeConfig(1.0, 45.0, 0.15, 0.5, 60.0))
-    e.update("Off_right", 1)
+    e.update("Off_right")
     full = math.radians(30)  # 30 deg a cycle at the full rate (dt 1 s)
     e.moved(0.1, full, 1.0)
     assert e.action(0.0, full) == pytest.approx(0.5)  # 15 deg of room left: half a cycle's turn
     e.moved(0.1, full / 2, 1.0)
     assert e.action(0.0, full) == 0.0
+
+
+def test_off_after_a_short_return_keeps_the_side_of_the_border_not_the_flipped_sign() -> None:
+    # Off_left (turn clockwise), On for a cycle (Eq. 4.8 flips s_1 to +1), then Off: still clockwise
+    e = BorderEscape(CFG)
+    e.update("Off_left")
+    e.moved(0.1, -0.3, 1.0)
+    e.update("On")
+    e.update("Off")
+    assert e.action(0.0, 0.16) == -1.0
