@@ -10,6 +10,7 @@ import shlex
 
 from server.results.recipe import Recipe
 from server.results.rows import (
+    blind_rows,
     bus_rows,
     camera_rows,
     fuzz_rows,
@@ -38,6 +39,8 @@ def cmd(text: str) -> tuple[str, ...]:
 
 
 ROADS = "bench roads --controllers visual,tactile,fused --seeds 0,1,2"  # every shipped scenario (the suite)
+BLIND = "bench roads --scenarios askew-left,askew-right --controllers tactile --seeds 0-9"  # Fig. 5.4, both sides
+BLIND_QUICK = "bench roads --scenarios askew-left --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 TERRAINS = "asphalt,grass,dirt,grass-asphalt,asphalt-dirt"
 SERVE_LONG = "bench serve --world park-straight --seconds 300 --clients 0 --browser --json"
 SPEED = "bench roads --scenarios lid,false-positive --controllers visual,fused --seeds 0,1"
@@ -103,6 +106,15 @@ RECIPES: list[Recipe] = [
         90.0,
         roads_rows,
         quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
+        heavy=True,
+        block=roads_block,
+    ),
+    Recipe(
+        "blind",
+        cmd(f"{BLIND} --workers 2 --out results/blind.jsonl --no-plots --json"),
+        6.0,
+        blind_rows,
+        quick_argv=cmd(f"{BLIND_QUICK} --out results/quick/blind.jsonl --json"),
         heavy=True,
         block=roads_block,
     ),

@@ -251,3 +251,18 @@ def seed_roads_rows(o: dict) -> list[Row]:
     return roads_rows(
         o, "the same suite with the seed's own configuration (server/configs/seed.toml: the seed's law, ...)"
     )
+
+
+def blind_rows(o: dict) -> list[Row]:
+    """Blind tactile following from ±20° (the seed's Fig. 5.4): on the road at the end, final heading."""
+    finals = [e for g in o["table"] for e in g["final_heading_error_deg"]]
+    ended = sum(g["ended_on_road"] for g in o["table"])
+    within = sum(abs(e) <= 10 for e in finals)
+    return [
+        (
+            "blind tactile following on park-straight from ±20° (scenarios askew-left, askew-right), 200 s each",
+            f"{ended} of {o['runs']} runs end on the road, {within} of {len(finals)} within 10° of the road's "
+            f"direction; the table below",
+            "all on the road, all within 10°",
+        )
+    ]
