@@ -97,7 +97,11 @@ class TactileParams:
         le=10,
     )
     realign_fraction: float = param(
-        0.5, "Part of the escape turn turned back on a short excursion [-] (control/escape.py)", ge=0, le=1
+        0.6,
+        "Part of the escape turn turned back when the road is felt again [-] (control/escape.py; 0.5 = mirror images, "
+        "0.6 measured better: the return to On is felt late, docs/touch.md)",
+        ge=0,
+        le=1,
     )
     realign_max_deg: float = param(
         60.0, "Largest turn back along the border after an escape [deg] (control/escape.py)", ge=0, le=180
