@@ -38,7 +38,7 @@ def cmd(text: str) -> tuple[str, ...]:
     return tuple(shlex.split(text))
 
 
-ROADS = "bench roads --controllers visual,tactile,fused --seeds 0,1,2"  # every shipped scenario (the suite)
+ROADS = "bench roads --controllers visual,tactile,fused --seeds 0"  # every shipped scenario (the suite); 5 seeds: next
 BLIND = "bench roads --scenarios askew-left,askew-right --controllers tactile --seeds 0-9"  # Fig. 5.4, both sides
 BLIND_QUICK = "bench roads --scenarios askew-left --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 TERRAINS = "asphalt,grass,dirt,grass-asphalt,asphalt-dirt"
@@ -46,6 +46,8 @@ SERVE_LONG = "bench serve --world park-straight --seconds 300 --clients 0 --brow
 SPEED = "bench roads --scenarios lid,false-positive --controllers visual,fused --seeds 0,1"
 SPEED_GRID = "--grid vision.forward_speed=constant,path"
 SPEED_QUICK = "bench roads --scenarios lid --controllers visual --seeds 0 --seconds 20 --workers 1 --no-plots"
+# the seed's configuration where it differs from the default's behaviour (the whole suite: next)
+ROADS_SEED = "bench roads --scenarios lid,false-positive,curve-right,dirt-border --controllers tactile,fused --seeds 0"
 ROADS_QUICK = "bench roads --scenarios lid --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 
 RECIPES: list[Recipe] = [
@@ -120,8 +122,8 @@ RECIPES: list[Recipe] = [
     ),
     Recipe(
         "roads-seed",
-        cmd(f"--config seed.toml {ROADS} --workers 2 --out results/roads-seed.jsonl --plots results/roads-seed --json"),
-        90.0,
+        cmd(f"--config seed.toml {ROADS_SEED} --workers 1 --out results/roads-seed.jsonl --no-plots --json"),
+        8.0,
         seed_roads_rows,
         quick_argv=cmd(f"--config seed.toml {ROADS_QUICK} --out results/quick/roads-seed.jsonl --json"),
         heavy=True,

@@ -249,7 +249,7 @@ def roads_speed_rows(o: dict) -> list[Row]:
 
 def seed_roads_rows(o: dict) -> list[Row]:
     return roads_rows(
-        o, "the same suite with the seed's own configuration (server/configs/seed.toml: the seed's law, ...)"
+        o, "four scenarios of the suite in the seed's own configuration (server/configs/seed.toml), touch and fused"
     )
 
 
