@@ -164,6 +164,68 @@ def cross_validate(
     return build_report(labels, pred.astype(str), class_map, kind=f"{folds}-fold cross-validation")
 
 
+@dataclass(frozen=True)
+class KernelChoice:
+    """The (gamma, C) chosen on a validation set, and every candidate's validation accuracy."""
+
+    gamma: str | float
+    c: float
+    accuracy: float  # generic class, on the validation set
+    sub_accuracy: float
+    grid: list[dict[str, Any]]  # {"gamma", "c", "accuracy", "sub_accuracy"} per candidate, in grid order
+
+
+def select_kernel(
+    x: np.ndarray,
+    labels: Sequence[str] | np.ndarray,
+    x_val: np.ndarray,
+    labels_val: Sequence[str] | np.ndarray,
+    *,
+    gammas: Sequence[str | float] = ("scale",),
+    cs: Sequence[float] = (10.0,),
+    class_map: ClassMap | None = None,
+    min_per_class: int = MIN_CYCLES_PER_CLASS,
+    progress: Any = None,
+) -> KernelChoice:
+    """Choose the RBF kernel's gamma and C on a separate validation walk (not by cross-validation
+    within one walk, which prefers the narrowest kernel: docs/learning.md): fit on (x, labels) for
+    every pair of the grid, score on (x_val, labels_val) by generic class (Eq. 4.1), ties broken
+    by the sub-terrain accuracy, then toward the smoothest model (the smaller gamma, "scale" and
+    "auto" being 1/240 on the standardised features, then the smaller C): a short validation walk
+    often ties, and the wider kernel is the one that held on new walks (docs/learning.md).
+    ``progress(k, n, gamma, c)`` before each fit."""
+    class_map = class_map or ClassMap()
+    x, labels = validate_training_data(x, labels, min_per_class)
+    x_val = _as_2d(x_val)
+    labels_val = np.asarray(labels_val, dtype=object).astype(str)
+    if labels_val.shape != (x_val.shape[0],) or not labels_val.size:
+        raise TrainingError(f"validation: {labels_val.shape[0]} labels for {x_val.shape[0]} feature vectors")
+    if not np.isfinite(x_val).all():
+        raise TrainingError("validation: feature vectors contain NaN/inf")
+    unknown = sorted(set(labels_val) - set(labels))
+    if unknown:
+        raise TrainingError(f"validation: sub-terrain(s) {', '.join(unknown)} not in the training rounds")
+    true_generic = np.asarray(class_map.map(labels_val))
+    pairs = [(g, float(c)) for g in gammas for c in cs]
+    grid: list[dict[str, Any]] = []
+    for k, (g, c) in enumerate(pairs):
+        if progress is not None:
+            progress(k, len(pairs), g, c)
+        pred = make_pipeline(c, g).fit(x, labels).predict(x_val).astype(str)
+        acc = float(np.mean(np.asarray(class_map.map(pred)) == true_generic))
+        sub = float(np.mean(pred == labels_val))
+        grid.append({"gamma": g, "c": c, "accuracy": acc, "sub_accuracy": sub})
+
+    def rank(k: int) -> tuple[float, float, float, float]:
+        g, c = pairs[k]
+        width = 1.0 / N_FEATURES if isinstance(g, str) else float(g)
+        return (grid[k]["accuracy"], grid[k]["sub_accuracy"], -width, -c)
+
+    k = max(range(len(pairs)), key=rank)
+    g, c = pairs[k]
+    return KernelChoice(g, c, grid[k]["accuracy"], grid[k]["sub_accuracy"], grid)
+
+
 def dumps(model: TerrainModel) -> bytes:
     """The model as skops bytes (a zip of JSON and arrays: no code runs when loading it)."""
     import skops.io as sio

@@ -52,6 +52,17 @@ def register_learn(sim: argparse._SubParsersAction) -> None:
         "--cycles", type=int, default=None, help="straight cycles per round (default: learning.cycles_per_terrain)"
     )
     le.add_argument("--rounds", type=int, default=1, help="rounds per terrain, each from another place")
+    le.add_argument(
+        "--validate",
+        type=int,
+        default=None,
+        help="cycles per terrain of the validation walk (default: learning.validation_cycles; 0: none)",
+    )
+    le.add_argument(
+        "--confirm",
+        action="store_true",
+        help="accept the model even below learning.min_validation_accuracy (else it stays in review, not loaded)",
+    )
     le.add_argument("--drive", choices=["semi-autonomous", "manual"], default=None, help="default: learning.drive")
     le.add_argument("--seed", type=int, default=None, help="simulator seed")
     le.add_argument("--out", type=Path, required=True, help="session directory (round files, model, CV report)")
@@ -72,13 +83,16 @@ def learn_cmd(args: argparse.Namespace) -> int:
         drive=args.drive,
         seed=args.seed,
         settings=Settings.load(args.config),
+        validate=args.validate,
+        confirm=args.confirm,
     )
     if args.json:
         print(json.dumps(view))
     else:
         for r in view["rounds"]:
+            walk = "validation walk" if r["phase"] == "validate" else "round"
             print(
-                f"{r['terrain']} round {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
+                f"{r['terrain']} {walk} {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
                 "(ground truth)"
             )
         print(view["message"])

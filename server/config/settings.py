@@ -338,6 +338,47 @@ class LearningSettings(_Section):
         ),
     )
     out_root: str = Field("learning", description="Directory under which each session gets <world>-<UTC time>/")
+    validation_cycles: int = Field(
+        10,
+        ge=0,
+        le=10_000,
+        description=(
+            "Cycles per terrain of the validation walk after the training rounds, on which gamma and C are "
+            "chosen (0: none, the seed's flow: the model is loaded at once)"
+        ),
+    )
+    validation_turn_rad_s: float = Field(
+        0.1,
+        ge=0,
+        le=2,
+        description=(
+            "Turn added to every other gait cycle of the validation walk, alternating left and right, so that it "
+            "has the turning steps the runtime classifies after (§4.2.3) [rad/s]; 0: straight"
+        ),
+    )
+    min_validation_accuracy: float = Field(
+        0.9,
+        ge=0,
+        le=1,
+        description="Validation accuracy (generic class) below which the model is loaded only when confirmed [-]",
+    )
+    gamma_grid: tuple[str | float, ...] = Field(
+        ("scale", 1e-3, 3e-4, 1e-4, 3e-5),
+        min_length=1,
+        max_length=20,
+        description="SVM RBF gammas tried on the validation walk [-] (scale = 1/240 on the standardised features)",
+        json_schema_extra={"bounds": "each (0, 1000] or scale, auto"},
+    )
+    c_grid: tuple[Annotated[float, Field(gt=0, le=1e6)], ...] = Field(
+        (1.0, 10.0, 100.0), min_length=1, max_length=20, description="SVM C values tried on the validation walk [-]"
+    )
+
+    @field_validator("gamma_grid", mode="before")
+    @classmethod
+    def _gammas(cls, v: Any) -> tuple[str | float, ...]:
+        if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
+            raise ValueError(f"must be a list of gammas, got {v!r}")
+        return tuple(TerrainSettings._gamma(g) for g in v)
 
 
 class BusSettings(_Section):

@@ -4,8 +4,11 @@ What a person does at the dashboard, scripted: for each terrain of the plan and 
 sim's hand places the robot on it (``place``), the wizard walks it (``placed``; semi-autonomous:
 the visual following in the terrain's search mode; manual: straight ahead at the default speed)
 until the round's cycles are recorded, ``more`` for another round, ``next`` after the last; then
-``train``. Deterministic by seed; the result says, round by round, how many recorded cycles the
-simulator's ground truth puts on the terrain named.
+the validation walk (one round per terrain, ``validate`` cycles each, from another place), then
+``train`` and, with a validation walk, ``accept`` (``confirm``: also below
+``learning.min_validation_accuracy``; else the session stays in review, the model not loaded).
+Deterministic by seed; the result says, round by round, how many recorded cycles the simulator's
+ground truth puts on the terrain named, and the validation accuracy with the chosen gamma and C.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ def learn_in_sim(
     drive: str | None = None,
     seed: int | None = None,
     settings: Settings | None = None,
+    validate: int | None = None,
+    confirm: bool = False,
     round_limit_s: float = 600.0,
     train_limit_s: float = 600.0,
 ) -> dict:
@@ -39,39 +44,53 @@ def learn_in_sim(
         raise ValueError(f"rounds: must be >= 1, got {rounds}")
     settings = without_deadman(settings)  # manual drive: one straight command for the session
     drive = drive or settings.learning.drive
-    plan_from(list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive)  # before the sim starts
+    validate = settings.learning.validation_cycles if validate is None else validate
+    plan_from(list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive, validate)  # before the sim starts
     rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=drive == "semi-autonomous")
     t0 = time.monotonic()
     per_round: list[dict] = []
     try:
         run = lambda s: asyncio.run(rt.run(seconds=s))  # noqa: E731
-        rt.start_learning(list(terrains), cycles, drive, out)
+        rt.start_learning(list(terrains), cycles, drive, out, validate)
         session = rt.learning
         assert session is not None
         rt.teleop(settings.gait.default_speed_m_s, 0.0)
         run(0.1)
-        for k, terrain in enumerate(terrains):
-            for r in range(rounds):
-                rt.learning_action("place")
-                rt.learning_action("placed")
-                t_end = rt.clock.now() + round_limit_s
-                while session.wizard.state.value == "collect":
-                    if rt.clock.now() > t_end:
-                        raise ValueError(f"sim learn: {terrain}: no {session.plan.cycles} straight cycles in {round_limit_s:.0f} s")
-                    run(2.0)
-                on, n = session.truth
-                per_round.append({"terrain": terrain, "round": r + 1, "cycles": n, "on_terrain_by_ground_truth": on})
-                rt.learning_action("more" if r < rounds - 1 else "next")
+        walks = [("train", terrains, rounds)] + ([("validate", terrains, 1)] if validate else [])
+        for phase, names, n_rounds in walks:
+            for terrain in names:
+                for r in range(n_rounds):
+                    rt.learning_action("place")
+                    rt.learning_action("placed")
+                    t_end = rt.clock.now() + round_limit_s
+                    while session.wizard.state.value == "collect":
+                        if rt.clock.now() > t_end:
+                            want = session.wizard.round_cycles
+                            raise ValueError(f"sim learn: {terrain}: no {want} classified cycles in {round_limit_s:.0f} s")
+                        run(2.0)
+                    on, n = session.truth
+                    per_round.append(
+                        {"phase": phase, "terrain": terrain, "round": r + 1, "cycles": n, "on_terrain_by_ground_truth": on}
+                    )
+                    rt.learning_action("more" if r < n_rounds - 1 else "next")
         rt.learning_action("train")
         t_end = time.monotonic() + train_limit_s
         while session.wizard.state.value == "training" and time.monotonic() < t_end:
             run(0.5)
             time.sleep(0.1)
+        if session.wizard.state.value == "review":
+            try:
+                rt.learning_action("accept", confirm)
+            except ValueError as e:  # below the minimum, not confirmed: the model waits in review
+                rt.log(f"sim learn: {e}")
         run(0.1)
         view = dict(session.view())  # the session caches its view: a copy to add to
         view.update(
             world=rt.world.name, seed=seed, rounds=per_round, sim_s=round(rt.clock.now(), 1),
             wall_s=round(time.monotonic() - t0, 1),
+            validation_accuracy=session.result.get("validation_accuracy"),
+            svm_gamma=session.result.get("svm_gamma"),
+            svm_c=session.result.get("svm_c"),
         )
         return view
     finally:

@@ -3,11 +3,16 @@ hand that puts the robot on the next terrain.
 
 :class:`LearningSession` wraps the pure :class:`control.learning.LearningWizard` with the files:
 every round of collection is its own crash-safe dataset file (``server.terrain.dataset``), named
-``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory; ``repeat()`` renames the
-round's file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
+``learn-<UTC time>-r<round>-<terrain>.jsonl`` in the session's directory, the validation walk's in
+its ``validation/`` subdirectory (so ``hexroad terrain train DIR`` does not train on them and
+``hexroad terrain eval MODEL DIR/validation`` re-scores them); ``repeat()`` renames the round's
+file to ``….jsonl.discarded`` (kept, not read by training: nothing recorded is deleted).
 Training reads the session's kept rounds (the directory is also an ordinary dataset:
 ``hexroad terrain train DIR`` retrains it by hand) and writes ``terrain_model.skops``
-(``terrain_model-<time>.skops`` if the directory has one already) with its 2-fold report beside it.
+(``terrain_model-<time>.skops`` if the directory has one already) with its 2-fold report beside it;
+with a validation walk it chooses the kernel on it first (``training.train_validated``), writes
+the validation report (``….validation.txt``/``.png``) and keeps the model for review: it is
+loaded when the user accepts it.
 
 Every method is thread-safe: REST and dashboard requests come from their threads, cycles from
 the gait loop, training runs in a thread of its own.
@@ -29,12 +34,13 @@ from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
 from server.config.settings import Settings
 from server.terrain.dataset import DatasetWriter, _fsync_dir
-from server.terrain.training import save_result, train_dataset
+from server.terrain.training import TrainResult, save_result, train_dataset, train_validated
 
 MODEL_NAME = "terrain_model.skops"
 #: The user's steps (REST ``POST /api/learning/{action}``, the dashboard's buttons).
-LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "more", "next", "train", "cancel")
+LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "more", "next", "train", "accept", "cancel")
 DISCARDED_SUFFIX = ".discarded"
+VALIDATION_DIR = "validation"
 
 
 class LearningSession:
@@ -66,6 +72,9 @@ class LearningSession:
         self._writer: DatasetWriter | None = None
         self.truth = [0, 0]  # this round: cycles on the named terrain by ground truth, cycles with truth
         self._round_path: Path | None = None
+        self._round_t0: float | None = None  # clock time the round's first recorded cycle started
+        self.eta_s: float | None = None  # the round's time left [s], from its recorded cycles so far
+        self.model: TerrainModel | None = None  # trained, waiting in review to be accepted
         self._lock = threading.RLock()  # the wizard's state
         self._io = threading.Lock()  # the round's file
         self._view_key: tuple = ()
@@ -78,13 +87,15 @@ class LearningSession:
                 self.wizard.placed()  # raises, naming the state
             # the round's file first: if it cannot be made the wizard stays in place, robot standing
             session = f"learn-{self.stamp}-r{self.wizard.round + 1:02d}-{self.wizard.terrain}"
+            where = self.out_dir / VALIDATION_DIR if self.wizard.validating else self.out_dir
             try:
-                writer = DatasetWriter(self.out_dir, world=self.world, session=session)
+                writer = DatasetWriter(where, world=self.world, session=session)
             except OSError as e:
                 raise LearningError(f"out: cannot create the round's file in {self.out_dir}: {e}") from None
             self.wizard.placed()
             self._writer = writer
             self.truth = [0, 0]
+            self._round_t0, self.eta_s = None, None
             self._round_path = writer.path
             self.files.append(str(writer.path))
 
@@ -99,7 +110,7 @@ class LearningSession:
                     os.replace(path, aside)
                 except OSError as e:
                     raise LearningError(f"repeat: cannot set {path} aside: {e}") from None
-                _fsync_dir(self.out_dir)
+                _fsync_dir(path.parent)
                 self.files[self.files.index(str(path))] = str(aside)
             self.wizard.repeat()
             self._round_path = None
@@ -123,6 +134,13 @@ class LearningSession:
         with self._lock:
             self.wizard.train()
 
+    def accept(self, confirm: bool = False) -> TerrainModel:
+        """The reviewed model, to load (below the minimum validation accuracy only with ``confirm``)."""
+        with self._lock:
+            self.wizard.accept(confirm)  # raises, naming the state or the accuracy
+            assert self.model is not None
+            return self.model
+
     # -- the gait loop -----------------------------------------------------------------------------
     @property
     def walking(self) -> bool:
@@ -142,11 +160,18 @@ class LearningSession:
         with self._lock:
             if writer is not self._writer or not self.wizard.walking:
                 return True  # cancelled meanwhile: the line is written, the wizard has moved on
+            if self._round_t0 is None:
+                self._round_t0 = cycle.t_start
             truth = (meta or {}).get("true_sub_terrain")
             if truth is not None:  # the simulator knows: how many cycles were on the terrain named
                 self.truth[0] += truth == self.wizard.terrain
                 self.truth[1] += 1
             self.wizard.recorded()
+            w = self.wizard
+            per = (cycle.t_end - self._round_t0) / max(w.in_round, 1)  # every cycle walked, recorded or not
+            self.eta_s = round(per * (w.round_cycles - w.in_round), 1) if w.walking else 0.0
+            if w.walking:
+                w.message = w.message.removesuffix("; wait") + f" (about {self.eta_s:.0f} s left); wait"
             if not self.wizard.walking and self.truth[1]:
                 self.wizard.message += f" (sim ground truth: {self.truth[0]} of {self.truth[1]} cycles on {self.wizard.terrain})"
             if not self.wizard.walking:
@@ -155,13 +180,27 @@ class LearningSession:
 
     # -- training (its own thread) -----------------------------------------------------------------
     def train_blocking(self, settings: Settings) -> TerrainModel | None:
-        """Fit and save the model from every kept round; the wizard ends done or failed (data kept)."""
+        """Fit and save the model from every kept round (with a validation walk: the kernel chosen
+        on it, the model then waits in review); the wizard ends done, review or failed (data kept)."""
+        meta = {"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}}
+        kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
+        val_dir = str(self.out_dir / VALIDATION_DIR)
+        train_files = [f for f in kept if str(Path(f).parent) != val_dir]
+        val_files = [f for f in kept if str(Path(f).parent) == val_dir]
+
+        def progress(text: str) -> None:
+            with self._lock:
+                self.wizard.message = f"training: {text}; wait"
+
         try:
-            kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
-            res = train_dataset(
-                kept, settings, class_map=self.class_map, cv=2,
-                metadata={"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}},
-            )
+            res: TrainResult
+            if self.plan.validate:
+                res = train_validated(
+                    train_files, val_files, settings, class_map=self.class_map, cv=2, metadata=meta,
+                    drive=self.plan.drive, progress=progress,
+                )
+            else:
+                res = train_dataset(train_files, settings, class_map=self.class_map, cv=2, metadata=meta, drive=self.plan.drive)
             save_result(res, self.model_path)
         except Exception as e:  # noqa: BLE001 — whatever fails, the wizard must not stay in training
             with self._lock:
@@ -169,9 +208,31 @@ class LearningSession:
                 self.result = {"error": f"{type(e).__name__}: {e}"}
             return None
         acc = res.report.accuracy if res.report else float("nan")
+        summary = f"model {self.model_path.name}: 2-fold CV {acc:.1%} on {res.n_cycles} cycles"
+        result: dict[str, Any] = {"model": str(self.model_path), "n_cycles": res.n_cycles, "cv_accuracy": acc, **res.files}
+        val = None
+        if res.validation is not None and res.choice is not None:
+            val = res.validation.accuracy
+            result.update(
+                validation_accuracy=val,
+                validation_sub_accuracy=res.validation.sub_accuracy,
+                validation_cycles=res.validation.n_cycles,
+                validation_confusion={"labels": res.validation.labels, "confusion": res.validation.confusion},
+                svm_gamma=res.choice.gamma,
+                svm_c=res.choice.c,
+                kernel_grid=res.choice.grid,
+            )
+            summary += (
+                f"; validation walk {val:.1%} on {res.validation.n_cycles} cycles "
+                f"(gamma {res.choice.gamma}, C {res.choice.c:g} chosen on it)"
+            )
+        else:
+            summary += "; loaded"
+        result["card"] = res.model.metadata.get("card")
         with self._lock:
-            self.result = {"model": str(self.model_path), "n_cycles": res.n_cycles, "cv_accuracy": acc, **res.files}
-            self.wizard.trained(True, f"model {self.model_path.name}: 2-fold CV {acc:.1%} on {res.n_cycles} cycles; loaded")
+            self.result = result
+            self.model = res.model
+            self.wizard.trained(True, summary, validation_accuracy=val, min_accuracy=settings.learning.min_validation_accuracy)
         return res.model
 
     def view(self) -> dict:
@@ -182,7 +243,10 @@ class LearningSession:
             key = (w.state, w.round, w.in_round, w.message, tuple(self.truth), len(self.files), len(self.result))
             if key != self._view_key:
                 self._view_key = key
-                self._view = {**w.to_dict(), "round_truth": list(self.truth), "out": str(self.out_dir), "world": self.world, "files": list(self.files), "result": dict(self.result)}
+                self._view = {
+                    **w.to_dict(), "eta_s": self.eta_s, "round_truth": list(self.truth), "out": str(self.out_dir),
+                    "world": self.world, "files": list(self.files), "result": dict(self.result),
+                }
             return self._view
 
     def _close_writer(self) -> None:

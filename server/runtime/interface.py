@@ -54,10 +54,15 @@ class RuntimeInterface(Protocol):
         """Classify with the model at ``path``; None: the shipped one."""
 
     def start_learning(
-        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+        self,
+        terrains: list[str],
+        cycles: int | None = None,
+        drive: str | None = None,
+        out: str | Path | None = None,
+        validate: int | None = None,
     ) -> dict[str, Any]: ...
 
-    def learning_action(self, action: str) -> dict[str, Any]: ...
+    def learning_action(self, action: str, confirm: bool = False) -> dict[str, Any]: ...
 
     def inject_fault(self, kind: str | None, seconds: float | None = None) -> None: ...
 

@@ -234,14 +234,19 @@ class Runtime(Loops):
 
     # -- the learning wizard (§4.4.4; server/runtime/wizard.py) ------------------------------------
     def start_learning(
-        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+        self,
+        terrains: list[str],
+        cycles: int | None = None,
+        drive: str | None = None,
+        out: str | Path | None = None,
+        validate: int | None = None,
     ) -> dict[str, Any]:
         """Start a wizard session: mode learning, the robot stands until it is placed on the first terrain."""
-        return self.wizard.start(terrains, cycles, drive, out)
+        return self.wizard.start(terrains, cycles, drive, out, validate)
 
-    def learning_action(self, action: str) -> dict[str, Any]:
-        """The user's step in the wizard (placed, place, repeat, more, next, train, cancel)."""
-        return self.wizard.action(action)
+    def learning_action(self, action: str, confirm: bool = False) -> dict[str, Any]:
+        """The user's step in the wizard (placed, place, repeat, more, next, train, accept, cancel)."""
+        return self.wizard.action(action, confirm)
 
     # -- the simulator's hand (server/robot/interfaces.py SimControls) ------------------------------
     def need_sim(self, what: str) -> None:

@@ -3,6 +3,13 @@
 :class:`WizardLink` joins a :class:`server.learning.session.LearningSession` (the wizard's state,
 its files, its training) to the runtime's loops: what the gait is commanded while the wizard waits
 or walks, which path-search mode vision follows on a terrain, and which cycles are recorded.
+
+The validation walk is walked as the runtime walks when it classifies (§4.2.3): in the
+semi-autonomous drive, the cycle after every classified one gets ``learning.validation_turn_rad_s``
+added to the visual following's turn, left, right, right, left, ..., so the step scheduler
+(control.tactile.StepScheduler) walks a turning step (not recorded) and then a straight,
+classified one, which starts from a turned stance as the runtime's do (server/terrain/collect.py
+does the same for ``terrain collect``). The manual drive records what the user walks.
 """
 
 from __future__ import annotations
@@ -65,15 +72,28 @@ class WizardLink:
         self.session: LearningSession | None = None
         self._rng = np.random.default_rng(0)
         self.record_from: float = -1  # cycles up to this index are not recorded (set by placed)
+        self._turns = 0  # validation walk: turning steps asked for so far (their sign: + - - + ...)
+        self._prev_turn = 0.0  # the turn of the last finished cycle (recorded as after_turn_rad_s)
 
     # -- the user's steps (any thread) ---------------------------------------------------------------
     def start(
-        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+        self,
+        terrains: list[str],
+        cycles: int | None = None,
+        drive: str | None = None,
+        out: str | Path | None = None,
+        validate: int | None = None,
     ) -> dict[str, Any]:
-        """Start a session: mode learning, the robot stands until it is placed on the first terrain."""
+        """Start a session: mode learning, the robot stands until it is placed on the first terrain.
+        ``validate``: cycles per terrain of the validation walk (None: learning.validation_cycles; 0: none)."""
         rt = self.rt
         ls = rt.settings.learning
-        plan = plan_from(terrains, ls.cycles_per_terrain if cycles is None else cycles, drive or ls.drive)
+        plan = plan_from(
+            terrains,
+            ls.cycles_per_terrain if cycles is None else cycles,
+            drive or ls.drive,
+            ls.validation_cycles if validate is None else validate,
+        )
         world = rt.world.name if rt.world is not None else "real"
         out_dir = Path(out) if out else default_out_dir(ls.out_root, world)
         with rt.commands.lock:
@@ -87,14 +107,18 @@ class WizardLink:
         def apply() -> None:
             rt.mode = Mode.LEARNING
             rt.gait.resume()
-            rt.log(f"learning: {', '.join(plan.terrains)}, {plan.cycles} cycles each, {plan.drive}, into {out_dir}")
+            rt.log(
+                f"learning: {', '.join(plan.terrains)}, {plan.cycles} cycles each"
+                f" (validation walk {plan.validate}), {plan.drive}, into {out_dir}"
+            )
 
         rt.commands.submit(apply)
         return session.view()
 
-    def action(self, action: str) -> dict[str, Any]:
+    def action(self, action: str, confirm: bool = False) -> dict[str, Any]:
         """placed, place (sim: put the robot on the terrain), repeat, more (another round of the same
-        terrain), next, train, cancel. Refused (ValueError naming the state) when it does not fit."""
+        terrain), next, train, accept (load the reviewed model; ``confirm`` below the minimum
+        validation accuracy), cancel. Refused (ValueError naming the state) when it does not fit."""
         rt = self.rt
         s = self.session
         if s is None:
@@ -103,7 +127,8 @@ class WizardLink:
             rt.need_sim("learning place")
             if s.wizard.state is not LearningState.PLACE:
                 raise ValueError(f"place: only in state place (state is {s.wizard.state.value})")
-            rt.place(*pose_for(rt.world, s.wizard.terrain, s.plan.cycles, self._rng))
+            walk = s.wizard.round_cycles * (2 if s.wizard.validating else 1)  # with its turning steps
+            rt.place(*pose_for(rt.world, s.wizard.terrain, walk, self._rng))
         elif action == "placed":
             self.record_from = math.inf  # no cycle counts until the gait loop has seen this
             s.placed()
@@ -123,6 +148,9 @@ class WizardLink:
         elif action == "train":
             s.start_training()
             threading.Thread(target=self._train, args=(s,), name="hexroad-learning-train", daemon=True).start()
+        elif action == "accept":
+            model = s.accept(confirm)
+            self._load(s, model)
         elif action == "cancel":
             s.cancel()
 
@@ -139,9 +167,13 @@ class WizardLink:
     def _train(self, session: LearningSession) -> None:
         rt = self.rt
         model = session.train_blocking(rt.settings)
-        if model is None:
+        if model is None or not session.wizard.finished:  # failed, or waiting in review to be accepted
             rt.commands.submit(lambda: rt.log(f"learning: {session.wizard.message}"))
             return
+        self._load(session, model)
+
+    def _load(self, session: LearningSession, model: Any) -> None:
+        rt = self.rt
 
         def apply() -> None:
             rt.terrain_model = model
@@ -168,7 +200,12 @@ class WizardLink:
                 rt.classify_next = abs(rt.steer[1]) <= rt.settings.tactile.turn_threshold_rad_s
             rt.gait.command(*rt.steer)
         elif rt.gait.phase is None:
-            rt.command_cycle(rt.settings.gait.default_speed_m_s, rt.visual_turn())
+            turn = rt.visual_turn()
+            amp = rt.settings.learning.validation_turn_rad_s
+            if s.wizard.validating and amp > 0 and rt.classify_next:  # after a classified cycle: a turning step
+                turn += amp * (1.0 if self._turns % 4 in (0, 3) else -1.0)
+                self._turns += 1
+            rt.command_cycle(rt.settings.gait.default_speed_m_s, turn)
 
     def search_mode(self) -> str | None:
         """The path-search mode vision follows: the learnt terrain's while the semi-autonomous
@@ -182,6 +219,7 @@ class WizardLink:
         """Record a finished cycle into the session's round if the wizard is collecting it."""
         rt = self.rt
         session = self.session
+        after_turn, self._prev_turn = self._prev_turn, cycle.turn_rad_s
         if (
             rt.mode != Mode.LEARNING
             or session is None
@@ -190,7 +228,13 @@ class WizardLink:
             or cycle.index <= self.record_from
         ):
             return
-        meta = {"drive": session.plan.drive, "true_class": row.true_class, "true_sub_terrain": row.true_sub_terrain}
+        meta = {
+            "drive": session.plan.drive,
+            "phase": session.wizard.phase,
+            "after_turn_rad_s": round(after_turn, 4),
+            "true_class": row.true_class,
+            "true_sub_terrain": row.true_sub_terrain,
+        }
         try:  # an fsync'ed line: off the event loop when live
             if await rt.call(session.record, cycle, meta):
                 rt.log(f"learning: {session.wizard.message}")

@@ -75,6 +75,15 @@ class LearningStartBody(_Body):
         min_length=1,
         description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>",
     )
+    validate: int | None = Field(
+        None,
+        ge=0,
+        le=10_000,
+        description=(
+            "Cycles per terrain of the validation walk after the training rounds (gamma and C are chosen on it, "
+            "the model waits for accept); 0 = none (the model is loaded at once); null = learning.validation_cycles"
+        ),
+    )
 
 
 if TYPE_CHECKING:

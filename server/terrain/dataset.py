@@ -237,12 +237,19 @@ def load_model(path: str | Path) -> TerrainModel:
 def model_info(model: TerrainModel | None, path: str | Path | None = None, *, learned: bool = False) -> dict | None:
     """What a terrain model is, for viewers: ``source`` (shipped: the file hexroad ships, ``path``
     None; file: one loaded by path or upload; learned: the wizard's), its ``path`` and the
-    sub-terrain labels it tells apart."""
+    sub-terrain labels it tells apart, and its ``card`` (server/terrain/card.py)."""
+    from server.terrain.card import card_of
+
     if model is None:
         return None
     shipped = path is None or Path(path).resolve() == DEFAULT_MODEL_FILE.resolve()
     source = "learned" if learned else "shipped" if shipped else "file"
-    return {"source": source, "path": str(path or DEFAULT_MODEL_FILE), "terrains": model.sub_labels}
+    return {
+        "source": source,
+        "path": str(path or DEFAULT_MODEL_FILE),
+        "terrains": model.sub_labels,
+        "card": card_of(model),
+    }
 
 
 def load_terrain_model(path: str | Path | None) -> TerrainModel | None:

@@ -14,9 +14,17 @@ from pathlib import Path
 from typing import Any
 
 from perception.terrain.classes import ClassMap
-from perception.terrain.classifier import TerrainModel, TrainingError, cross_validate, train
-from perception.terrain.report import ClassificationReport, confusion_png
+from perception.terrain.classifier import (
+    KernelChoice,
+    TerrainModel,
+    TrainingError,
+    cross_validate,
+    select_kernel,
+    train,
+)
+from perception.terrain.report import ClassificationReport, build_report, confusion_png
 from server.config.settings import Settings
+from server.terrain.card import build_card
 from server.terrain.dataset import load_features, quantize_support_vectors, save_model
 
 
@@ -28,6 +36,8 @@ class TrainResult:
     skipped: list[str] = field(default_factory=list)
     files: dict[str, str] = field(default_factory=dict)  # what was written: model, report_text, png
     x: Any = None  # the training features (n, 240)
+    validation: ClassificationReport | None = None  # the model's report on the validation walk
+    choice: KernelChoice | None = None  # the (gamma, C) chosen on it
 
 
 def train_dataset(
@@ -39,11 +49,14 @@ def train_dataset(
     seed: int = 0,
     metadata: dict[str, Any] | None = None,
     on_skipped: Callable[[str], None] | None = None,
+    kernel: tuple[str | float, float] | None = None,
+    drive: str | None = None,
 ) -> TrainResult:
     """Fit the model (and a ``cv``-fold report unless ``cv`` = 0); ValueError names the dataset and problem.
 
     ``on_skipped`` hears of each record the reader skipped (a truncated last line) before fitting,
-    so the warning is not lost when fitting then fails."""
+    so the warning is not lost when fitting then fails. ``kernel`` (gamma, C): instead of the
+    settings' ``terrain.svm_gamma``/``svm_c``. The model carries its card (server/terrain/card.py)."""
     ts = settings.terrain
     class_map = class_map or ClassMap()
     if cv and cv < 2:
@@ -54,9 +67,10 @@ def train_dataset(
         if on_skipped is not None:
             on_skipped(s)
     report = None
+    gamma, c = kernel if kernel is not None else (ts.svm_gamma, ts.svm_c)
     try:
         if cv:
-            report = cross_validate(x, labels, folds=cv, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, seed=seed)
+            report = cross_validate(x, labels, folds=cv, class_map=class_map, c=c, gamma=gamma, seed=seed)
         meta = {
             "dataset": str(dataset),
             "files": [str(f) for f in ds.files],
@@ -69,14 +83,67 @@ def train_dataset(
             "skipped_records": len(skipped),
             **(metadata or {}),
         }
-        model = train(x, labels, class_map=class_map, c=ts.svm_c, gamma=ts.svm_gamma, metadata=meta)
+        model = train(x, labels, class_map=class_map, c=c, gamma=gamma, metadata=meta)
     except TrainingError as e:
         hint = ""
         if "too few cycles" in str(e):
             few = [lab for lab in sorted(set(labels)) if labels.count(lab) < 5]
             hint = "; " + "; ".join(f"{lab!r} in {', '.join(ds.files_of(lab))}" for lab in few)
         raise ValueError(f"{dataset}: {e}{hint}") from None
+    model.metadata["card"] = build_card(model.metadata, settings, drive=drive)
     return TrainResult(model, report, int(x.shape[0]), skipped, x=x)
+
+
+def train_validated(
+    dataset: Iterable[str | Path],
+    validation: Iterable[str | Path],
+    settings: Settings,
+    *,
+    class_map: ClassMap | None = None,
+    cv: int = 2,
+    metadata: dict[str, Any] | None = None,
+    drive: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> TrainResult:
+    """The wizard's training with a validation walk: (gamma, C) chosen on ``validation`` among
+    ``learning.gamma_grid`` x ``learning.c_grid`` (fitted on ``dataset``), then the model fitted on
+    ``dataset`` with them, its report on the validation walk and its card. ``progress(text)``
+    hears what is being fitted. ValueError names the problem."""
+    ls = settings.learning
+    class_map = class_map or ClassMap()
+    dataset, validation = list(dataset), list(validation)
+    x, labels, _ = load_features(dataset, settings.terrain.resample_hz)
+    xv, labels_v, _ = load_features(validation, settings.terrain.resample_hz)
+
+    def said(k: int, n: int, g: str | float, c: float) -> None:
+        if progress is not None:
+            progress(f"choosing the kernel on the validation walk: {k + 1} of {n} (gamma {g}, C {c:g})")
+
+    try:
+        choice = select_kernel(
+            x, labels, xv, labels_v, gammas=ls.gamma_grid, cs=ls.c_grid, class_map=class_map, progress=said
+        )
+    except TrainingError as e:
+        raise ValueError(f"validation: {e}") from None
+    if progress is not None:
+        progress(f"fitting the model (gamma {choice.gamma}, C {choice.c:g}) and its {cv}-fold report")
+    res = train_dataset(
+        dataset, settings, class_map=class_map, cv=cv, metadata=metadata, kernel=(choice.gamma, choice.c), drive=drive
+    )
+    pred = res.model.predict_sub(xv).astype(str)
+    res.validation = build_report(labels_v, pred, class_map, kind="validation walk")
+    res.choice = choice
+    names = sorted(set(labels_v))
+    v = {
+        "accuracy": res.validation.accuracy,
+        "sub_accuracy": res.validation.sub_accuracy,
+        "cycles_per_label": {n: labels_v.count(n) for n in names},
+        "files": [str(f) for f in validation],
+        "grid": choice.grid,
+    }
+    res.model.metadata["validation"] = v
+    res.model.metadata["card"] = build_card(res.model.metadata, settings, validation=v, drive=drive)
+    return res
 
 
 def quantize_result(result: TrainResult, bits: int) -> TrainResult:
@@ -102,4 +169,17 @@ def save_result(result: TrainResult, out: str | Path, png: str | Path | None = N
         txt.write_text(result.report.to_text())
         png.write_bytes(confusion_png(result.report))
         result.files.update({"report_text": str(txt), "png": str(png)})
+    if result.validation is not None:
+        vtxt = out.with_name(out.name + ".validation.txt")
+        vpng = out.with_name(out.name + ".validation.png")
+        text = result.validation.to_text()
+        if result.choice is not None:
+            text += "\nkernel grid (validation accuracy by generic class, by sub-terrain):\n" + "".join(
+                f"  gamma {r['gamma']!s:>8}  C {r['c']:>6g}  {r['accuracy']:6.1%}  {r['sub_accuracy']:6.1%}\n"
+                for r in result.choice.grid
+            )
+            text += f"chosen: gamma {result.choice.gamma}, C {result.choice.c:g}\n"
+        vtxt.write_text(text)
+        vpng.write_bytes(confusion_png(result.validation))
+        result.files.update({"validation_text": str(vtxt), "validation_png": str(vpng)})
     return result

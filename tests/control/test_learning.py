@@ -42,7 +42,7 @@ def test_the_whole_flow_with_a_repeated_terrain():
     w.train()
     assert w.state is LearningState.TRAINING
     w.trained(False, "too few cycles")
-    assert w.state is LearningState.FAILED and w.message == "too few cycles"
+    assert w.state is LearningState.FAILED and w.message.startswith("too few cycles") and "press train" in w.message
     w.train()  # again, after a failure
     w.trained(True, "model saved")
     assert w.state is LearningState.DONE and w.finished
@@ -112,6 +112,17 @@ def test_more_keeps_the_round_and_collects_the_terrain_again():
 
 def _in_state(state: LearningState) -> LearningWizard:
     """A wizard brought to ``state`` through the user's steps."""
+    if state is LearningState.REVIEW:
+        w = LearningWizard(plan_from(["asphalt", "grass"], cycles=1, validate=1))
+        for _ in range(2):  # the training rounds, then the validation walk
+            for _ in range(2):
+                w.placed()
+                w.recorded()
+                w.next()
+        w.train()
+        w.trained(True, "x", validation_accuracy=0.95, min_accuracy=0.9)
+        assert w.state is state
+        return w
     w = LearningWizard(plan_from(["asphalt", "grass"], cycles=1))
     path: dict[LearningState, list[Callable[[], object]]] = {
         LearningState.PLACE: [],
@@ -137,7 +148,7 @@ def test_actions_in_state_are_exactly_the_steps_the_wizard_takes(state):
     """The dashboard enables the steps of ACTIONS_IN_STATE: each must be taken, every other refused."""
     from control.learning import ACTIONS_IN_STATE
 
-    for action in ("placed", "repeat", "more", "next", "train", "cancel"):
+    for action in ("placed", "repeat", "more", "next", "train", "accept", "cancel"):
         w = _in_state(state)
         try:
             getattr(w, action)()
@@ -146,3 +157,62 @@ def test_actions_in_state_are_exactly_the_steps_the_wizard_takes(state):
             took = False
         assert took == (action in ACTIONS_IN_STATE[state]), (state, action)
     assert ("place" in ACTIONS_IN_STATE[state]) == (state is LearningState.PLACE)  # the sim's hand, with placed
+
+
+def test_the_validation_walk_follows_the_training_rounds_and_the_model_waits_for_accept():
+    w = LearningWizard(plan_from(["asphalt", "grass"], cycles=2, validate=3))
+    for terrain in ("asphalt", "grass"):
+        assert w.terrain == terrain and w.phase == "train" and not w.validating
+        w.placed()
+        _collect(w, 2)
+        w.next()
+    # the validation walk: the same terrains again, rounds of plan.validate cycles, counted apart
+    assert w.state is LearningState.PLACE and w.validating and w.terrain == "asphalt"
+    assert "validation walk" in w.message and "another place" in w.message and "press placed" in w.message
+    w.placed()
+    _collect(w, 2)
+    assert w.state is LearningState.COLLECT and "2 of 3" in w.message
+    w.recorded()
+    assert w.state is LearningState.ASK and "go on to grass" in w.message
+    assert w.repeat() == 3 and w.validated["asphalt"] == 0 and w.discarded == 3
+    w.placed()
+    _collect(w, 3)
+    w.next()
+    w.placed()
+    _collect(w, 3)
+    assert "go on to training" in w.message
+    w.next()
+    assert w.state is LearningState.READY
+    assert w.collected == {"asphalt": 2, "grass": 2} and w.validated == {"asphalt": 3, "grass": 3}
+    w.train()
+    w.trained(True, "validation 80.0%", validation_accuracy=0.8, min_accuracy=0.9)
+    assert w.state is LearningState.REVIEW and w.below_minimum and "below the minimum 90%" in w.message
+    with pytest.raises(LearningError, match=r"80\.0% is below learning\.min_validation_accuracy 90%"):
+        w.accept()
+    assert w.state is LearningState.REVIEW
+    w.accept(confirm=True)
+    assert w.state is LearningState.DONE and "confirmed" in w.message
+    d = w.to_dict()
+    assert d["phase"] == "validate" and d["validation_accuracy"] == 0.8 and d["below_minimum"]
+
+
+def test_a_model_above_the_minimum_is_accepted_without_confirm_and_cancel_in_review_does_not_load():
+    def reviewed(acc: float) -> LearningWizard:
+        w = LearningWizard(plan_from(["asphalt", "grass"], cycles=1, validate=1))
+        for _ in range(4):
+            w.placed()
+            w.recorded()
+            w.next()
+        w.train()
+        w.trained(True, "ok", validation_accuracy=acc, min_accuracy=0.9)
+        return w
+
+    w = reviewed(0.9)  # at the minimum: not below
+    assert not w.below_minimum and "press accept" in w.message
+    w.accept()
+    assert w.state is LearningState.DONE
+    w = reviewed(0.5)
+    w.cancel()
+    assert w.state is LearningState.CANCELLED and "not loaded" in w.message
+    with pytest.raises(LearningError, match="validate: must be a whole number >= 0"):
+        plan_from(["asphalt", "grass"], 5, validate=-1)

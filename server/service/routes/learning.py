@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Query
 
 from server.runtime.interface import RuntimeInterface
 from server.service.bodies import LearningAction, LearningStartBody, errors
@@ -16,8 +16,11 @@ def router(runtime: RuntimeInterface) -> APIRouter:
 
     @router.get("/api/learning", tags=["learning"])
     async def learning_state() -> dict:
-        """The learning wizard: state (place, collect, ask, ready, training, done, failed,
-        cancelled), terrain, progress, message, files; ``{"state": null}`` before the first session."""
+        """The learning wizard: state (place, collect, ask, ready, training, review, done, failed,
+        cancelled), phase (train rounds, validate walk), terrain, progress (``in_round`` of
+        ``round_cycles``, ``eta_s`` the round's time left), message (what to do next), files, result
+        (validation accuracy, chosen gamma and C, the model's card); ``{"state": null}`` before the
+        first session."""
         session = getattr(runtime, "learning", None)
         return session.view() if session is not None else {"state": None}
 
@@ -32,15 +35,21 @@ def router(runtime: RuntimeInterface) -> APIRouter:
                     422, detail=f"out: {body.out!r} must be a relative name under learning.out_root, without '..'"
                 )
             out = Path(runtime.settings.learning.out_root) / rel
-        view = await asyncio.to_thread(runtime.start_learning, body.terrains, body.cycles, body.drive, out)
+        view = await asyncio.to_thread(
+            runtime.start_learning, body.terrains, body.cycles, body.drive, out, body.validate
+        )
         return {"ok": True, "learning": view}
 
     @router.post("/api/learning/{action}", tags=["learning"], responses=errors(422))
-    async def learning_action(action: LearningAction) -> dict:
+    async def learning_action(
+        action: LearningAction,
+        confirm: bool = Query(False, description="accept: load the model even below learning.min_validation_accuracy"),
+    ) -> dict:
         """The user's step: ``placed`` (the robot stands on the terrain: walk and record), ``place``
         (sim: put it there), ``repeat`` (discard the round), ``more`` (keep it, another round of the
-        same terrain), ``next``, ``train``, ``cancel``."""
-        view = await asyncio.to_thread(runtime.learning_action, action)
+        same terrain), ``next``, ``train``, ``accept`` (load the model trained after a validation
+        walk; ``?confirm=true`` when its validation accuracy is below the minimum), ``cancel``."""
+        view = await asyncio.to_thread(runtime.learning_action, action, confirm)
         return {"ok": True, "learning": view}
 
     return router
