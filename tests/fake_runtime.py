@@ -182,11 +182,16 @@ class FakeRuntime:
 
     # -- loops ------------------------------------------------------------------------------
     def start_learning(
-        self, terrains: list[str], cycles: int | None = None, drive: str | None = None, out: str | Path | None = None
+        self,
+        terrains: list[str],
+        cycles: int | None = None,
+        drive: str | None = None,
+        out: str | Path | None = None,
+        validate: int | None = None,
     ) -> dict:
         raise ValueError("learning: the fake runtime has no wizard")
 
-    def learning_action(self, action: str) -> dict:
+    def learning_action(self, action: str, confirm: bool = False) -> dict:
         raise ValueError("learning: no session; start one with POST /api/learning/start")
 
     def snapshot(self) -> Snapshot:

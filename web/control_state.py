@@ -60,7 +60,9 @@ def busy(status: dict[str, Any], *, loading_model: bool = False) -> str:
     if loading_model:
         return "⏳ loading the shipped terrain model…"
     if learning.get("state") == LearningState.TRAINING.value:
-        return f"⏳ training the terrain model on {sum(learning.get('collected', {}).values())} cycles…"
+        n = sum(learning.get("collected", {}).values())
+        doing = str(learning.get("message", "")).removeprefix("training: ").removesuffix("; wait")
+        return f"⏳ training the terrain model on {n} cycles: {doing}…"
     return ""
 
 
@@ -70,4 +72,22 @@ def model_markdown(status: dict[str, Any]) -> str:
     if not model:
         return "terrain model: none (the tactile controller sees On)"
     terrains = ", ".join(model["terrains"])
-    return f"terrain model: **{model['source']}** ({len(model['terrains'])} sub-terrains: {terrains})"
+    text = f"terrain model: **{model['source']}** ({len(model['terrains'])} sub-terrains: {terrains})"
+    card = model.get("card") or {}
+    if not card:
+        return text
+    per = card.get("cycles_per_terrain") or {}
+    val = card.get("validation_accuracy")
+    lines = [
+        text,
+        f"- {card.get('n_cycles') or sum(per.values()) or '?'} training cycles"
+        + (f" ({', '.join(f'{k} {v}' for k, v in per.items())})" if per else ""),
+        "- validation walk: "
+        + (f"**{val:.1%}**" if val is not None else "none")
+        + (f", gamma {card.get('svm_gamma')}, C {card.get('svm_c')}" if card.get("svm_c") is not None else ""),
+        f"- {card.get('robot') or 'robot unknown'}, {card.get('created_utc') or 'date unknown'}, "
+        f"feature version {card.get('feature_version')}"
+        + (f", settings {card['settings_sha256']}" if card.get("settings_sha256") else "")
+        + (" (no card in the file: from its metadata)" if card.get("card") == "derived" else ""),
+    ]
+    return "\n".join(lines)

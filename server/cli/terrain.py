@@ -4,9 +4,11 @@
 a k-fold cross-validation report (text and PNG beside the model, ``MODEL.cv.txt`` / ``MODEL.cv.png``),
 then the model trained on all cycles, saved with skops. ``terrain eval [MODEL] DIR [--json]``: the
 model's report on another dataset (MODEL default: ``default_model_path()``, the shipped model).
-``terrain collect``: see server/cli/terrain_collect.py. ``--json`` prints ``accuracy``, ``per_class_recall`` (by generic
-class), ``labels``, ``confusion`` (rows true, columns predicted), the same per sub-terrain
-(``sub_*``), and where the files went.
+``terrain info [MODEL] [--json]``: the model's card (server/terrain/card.py: terrains, cycles,
+validation accuracy, date, robot, feature version, settings hash; a file without a card: what its
+metadata knows). ``terrain collect``: see server/cli/terrain_collect.py. ``--json`` prints
+``accuracy``, ``per_class_recall`` (by generic class), ``labels``, ``confusion`` (rows true,
+columns predicted), the same per sub-terrain (``sub_*``), and where the files went.
 
 ``bench terrain --json``: features + prediction time per gait cycle on synthetic cycles
 (target ≤ 2 ms).
@@ -61,6 +63,25 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
     ev.add_argument("--png", help="write the confusion matrices as a PNG picture")
     ev.add_argument("--json", action="store_true", help="print the report as JSON")
     ev.set_defaults(func=run_eval)
+
+    info = tsub.add_parser("info", help="a model's card: what it was trained on, its validation accuracy")
+    info.add_argument(
+        "model",
+        nargs="?",
+        default=None,
+        help="model file (.skops; default: the shipped server/models/terrain_default.skops)",
+    )
+    info.add_argument("--json", action="store_true", help="print the card as JSON")
+    info.set_defaults(func=run_info)
+
+    kn = tsub.add_parser(
+        "kernels", help="the validation walk's kernel grid: every (gamma, C) fitted on DATASET, scored on VALIDATION"
+    )
+    kn.add_argument("dataset", help="training dataset directory (*.jsonl) or file, e.g. a wizard session")
+    kn.add_argument("validation", help="validation dataset, e.g. SESSION/validation")
+    kn.add_argument("--also", action="append", default=[], help="another dataset to score each pair on (repeatable)")
+    kn.add_argument("--json", action="store_true", help="print JSON")
+    kn.set_defaults(func=run_kernels)
 
     from server.cli.terrain_collect import register_collect
 
@@ -145,6 +166,48 @@ def run_eval(args: argparse.Namespace) -> int:
         print(report.to_text(), end="")
         if by_turn:
             print("\n" + turn_table_text(by_turn), end="")
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from server.terrain.card import card_of, card_text
+
+    path = args.model or str(default_model_path())
+    card = {"model": path, **card_of(load_model(path))}
+    if args.json:
+        print(json.dumps(card, indent=2))
+    else:
+        print(f"model: {path}")
+        print(card_text(card), end="")
+    return 0
+
+
+def run_kernels(args: argparse.Namespace) -> int:
+    """learning.gamma_grid x learning.c_grid as the wizard scores it (classifier.select_kernel), and
+    each pair's accuracy (generic class) on further datasets."""
+    from perception.terrain.classifier import make_pipeline, select_kernel
+
+    settings = Settings.load(args.config)
+    ls, hz = settings.learning, settings.terrain.resample_hz
+    x, y, _ = load_features(args.dataset, hz)
+    xv, yv, _ = load_features(args.validation, hz)
+    cm = ClassMap()
+    choice = select_kernel(x, y, xv, yv, gammas=ls.gamma_grid, cs=ls.c_grid, class_map=cm)
+    others = [(d, *load_features(d, hz)[:2]) for d in args.also]
+    for row in choice.grid:
+        if others:
+            model = make_pipeline(row["c"], row["gamma"]).fit(x, y)
+            row["also"] = {
+                d: float(np.mean(np.array(cm.map(model.predict(xo))) == np.array(cm.map(yo)))) for d, xo, yo in others
+            }
+    out = {"chosen": {"gamma": choice.gamma, "c": choice.c, "accuracy": choice.accuracy}, "grid": choice.grid}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for row in choice.grid:
+            also = "".join(f"  {v:6.1%}" for v in row.get("also", {}).values())
+            print(f"gamma {row['gamma']!s:>8}  C {row['c']:>6g}  validation {row['accuracy']:6.1%}{also}")
+        print(f"chosen: gamma {choice.gamma}, C {choice.c:g}")
     return 0
 
 

@@ -75,7 +75,7 @@ class LearningStartBody(_Body):
         min_length=1,
         description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>",
     )
-    validate: int | None = Field(
+    validation_cycles: int | None = Field(
         None,
         ge=0,
         le=10_000,

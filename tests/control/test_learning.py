@@ -171,7 +171,7 @@ def test_the_validation_walk_follows_the_training_rounds_and_the_model_waits_for
     assert "validation walk" in w.message and "another place" in w.message and "press placed" in w.message
     w.placed()
     _collect(w, 2)
-    assert w.state is LearningState.COLLECT and "2 of 3" in w.message
+    assert w.state is LearningState.COLLECT and "2 of 3" in w.message  # type: ignore[comparison-overlap]
     w.recorded()
     assert w.state is LearningState.ASK and "go on to grass" in w.message
     assert w.repeat() == 3 and w.validated["asphalt"] == 0 and w.discarded == 3

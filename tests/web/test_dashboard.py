@@ -172,9 +172,23 @@ def test_learning_panel_text_and_the_terrains_a_world_offers(tmp_path):
     ]
     s = LearningSession(plan_from(["asphalt", "grass"], 5, "manual"), tmp_path, world="park-straight")
     text = learning_markdown(s.view())
-    assert text.startswith("**place** — place the robot on asphalt (1 of 2), then confirm")
+    assert text.startswith("**place** — place the robot on asphalt (1 of 2), facing along the road, then press placed")
     assert "kept cycles: asphalt 0, grass 0" in text and "5 cycles each, manual" in text
     assert learning_markdown(None).startswith("No session")
+    # after training with a validation walk: its accuracy against the minimum, and the kernel chosen on it
+    v = LearningSession(plan_from(["asphalt", "grass"], 5, "manual", 5), tmp_path / "v", world="park-straight").view()
+    v = {**v, "state": "review", "below_minimum": True, "min_validation_accuracy": 0.9}
+    v["result"] = {
+        "model": "m.skops",
+        "cv_accuracy": 1.0,
+        "validation_accuracy": 0.8,
+        "validation_cycles": 10,
+        "svm_gamma": 0.0001,
+        "svm_c": 10.0,
+    }
+    text = learning_markdown(v)
+    assert "**validation walk 80.0%** on 10 cycles (minimum 90%: BELOW, confirm to load it)" in text
+    assert "gamma 0.0001, C 10 chosen on it" in text and "validation walk 5 each" in text
 
 
 def test_rerun_image_rate_halves_when_logging_is_slow_and_climbs_back_when_quick():

@@ -36,7 +36,7 @@ def router(runtime: RuntimeInterface) -> APIRouter:
                 )
             out = Path(runtime.settings.learning.out_root) / rel
         view = await asyncio.to_thread(
-            runtime.start_learning, body.terrains, body.cycles, body.drive, out, body.validate
+            runtime.start_learning, body.terrains, body.cycles, body.drive, out, body.validation_cycles
         )
         return {"ok": True, "learning": view}
 

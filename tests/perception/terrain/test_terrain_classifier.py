@@ -140,3 +140,40 @@ def test_accuracy_by_turn_hand_computed():
     ]
     with pytest.raises(ValueError, match="2 turn rates for 1 predictions"):
         accuracy_by_turn([0.0, 0.1], ["On"], ["On"])
+
+
+def _synthetic(labels, n, seed):
+    rng = np.random.default_rng(seed)
+    x = np.array([cycle_features(synthetic_cycle(lab, rng)) for lab in labels for _ in range(n)])
+    return x, [lab for lab in labels for _ in range(n)]
+
+
+def test_select_kernel_scores_every_pair_on_the_validation_walk_and_takes_the_best():
+    labels = ["asphalt", "grass", "asphalt-grass"]
+    x, y = _synthetic(labels, 8, 1)
+    xv, yv = _synthetic(labels, 4, 2)  # another walk
+    choice = C.select_kernel(x, y, xv, yv, gammas=("scale", 1e-3, 1e-9), cs=(0.01, 10.0))
+    assert [(r["gamma"], r["c"]) for r in choice.grid] == [
+        ("scale", 0.01), ("scale", 10.0), (1e-3, 0.01), (1e-3, 10.0), (1e-9, 0.01), (1e-9, 10.0)
+    ]  # fmt: skip
+    # each row is the accuracy of that model on the validation walk (generic class, Eq. 4.1)
+    truth = np.array(ClassMap().map(yv))
+    for r in choice.grid:
+        pred = C.make_pipeline(r["c"], r["gamma"]).fit(x, y).predict(xv)
+        assert r["accuracy"] == float(np.mean(np.array(ClassMap().map(pred)) == truth))
+        assert r["sub_accuracy"] == float(np.mean(pred == np.array(yv)))
+    best = max((r["accuracy"], r["sub_accuracy"]) for r in choice.grid)
+    assert (choice.accuracy, choice.sub_accuracy) == best
+    # among the pairs that tie with the best, the smoothest: the smallest gamma ("scale" = 1/240), then C
+    tied = [r for r in choice.grid if (r["accuracy"], r["sub_accuracy"]) == best]
+    width = {"scale": 1 / 240}
+    assert min(tied, key=lambda r: (width.get(r["gamma"], r["gamma"]), r["c"])) == next(
+        r for r in choice.grid if (r["gamma"], r["c"]) == (choice.gamma, choice.c)
+    )
+
+
+def test_select_kernel_refuses_a_validation_walk_of_a_terrain_never_trained():
+    x, y = _synthetic(["asphalt", "grass"], 6, 1)
+    xv, yv = _synthetic(["asphalt", "dirt"], 2, 2)
+    with pytest.raises(C.TrainingError, match="validation: sub-terrain\\(s\\) dirt not in the training rounds"):
+        C.select_kernel(x, y, xv, yv)

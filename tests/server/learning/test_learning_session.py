@@ -7,6 +7,7 @@ import asyncio
 import json
 import time
 
+import numpy as np
 import pytest
 
 from server.config.settings import Settings, without_deadman
@@ -37,7 +38,7 @@ def rt():
 def test_manual_learning_collects_repeats_trains_and_loads_the_model(rt, tmp_path):
     out = tmp_path / "session"
     old_model = rt.terrain_model
-    view = rt.start_learning(["asphalt", "grass"], cycles=6, drive="manual", out=out)
+    view = rt.start_learning(["asphalt", "grass"], cycles=6, drive="manual", out=out, validate=0)  # the seed's flow
     assert view["state"] == "place" and view["terrain"] == "asphalt"
     run(rt, 0.1)
     assert rt.mode == "learning" and rt.snapshot().status()["learning"]["state"] == "place"
@@ -116,19 +117,29 @@ def test_semi_autonomous_learning_walks_the_borders_by_vision(tmp_path):
     robot astride each border while it records (ground truth of the simulator judges)."""
     r = Runtime.for_sim("park-straight", lockstep=True, seed=1, camera=True)
     try:
-        r.start_learning(["asphalt-dirt", "grass-asphalt"], cycles=6, drive="semi-autonomous", out=tmp_path / "s")
+        r.start_learning(
+            ["asphalt-dirt", "grass-asphalt"], cycles=6, drive="semi-autonomous", out=tmp_path / "s", validate=4
+        )
         run(r, 0.1)
-        for _ in range(2):
+        for _ in range(4):  # the training rounds, then the validation walk
             r.learning_action("place")
             r.learning_action("placed")
-            until(r, "ask", sim_s=60.0)
+            until(r, "ask", sim_s=90.0)
             assert r.learning is not None
             assert "sim ground truth" in r.learning.wizard.message
             on, n = r.learning.truth
-            assert n == 6 and on >= 5, r.learning.wizard.message
+            assert n == r.learning.wizard.round_cycles and on >= n - 1, r.learning.wizard.message
             r.learning_action("next")
         recs = read_dataset(tmp_path / "s").records
         assert sorted(rec.label for rec in recs) == ["asphalt-dirt"] * 6 + ["grass-asphalt"] * 6
+        # the validation walk is walked as the runtime walks (§4.2.3): a turning step (not recorded)
+        # before every recorded cycle, which is itself straight
+        val = read_dataset(tmp_path / "s" / "validation").records
+        assert sorted(rec.label for rec in val) == ["asphalt-dirt"] * 4 + ["grass-asphalt"] * 4
+        threshold = r.settings.tactile.turn_threshold_rad_s
+        assert all(abs(rec.turn_rad_s) <= threshold for rec in val)
+        after = [abs(rec.meta["after_turn_rad_s"]) for rec in val]
+        assert sum(a > threshold for a in after) >= 6, after  # the first of a round follows the standstill
     finally:
         r.backend.close()
 
@@ -168,6 +179,8 @@ def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
             "manual",
             "--seed",
             "2",
+            "--validate",
+            "5",
             "--out",
             str(out),
             "--json",
@@ -175,15 +188,20 @@ def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
     )
     view = json.loads(capsys.readouterr().out)
     assert rc == 0 and view["state"] == "done", view["message"]
-    assert [(r["terrain"], r["round"], r["cycles"]) for r in view["rounds"]] == [
-        ("asphalt", 1, 5),
-        ("asphalt", 2, 5),
-        ("grass", 1, 5),
-        ("grass", 2, 5),
+    assert [(r["phase"], r["terrain"], r["round"], r["cycles"]) for r in view["rounds"]] == [
+        ("train", "asphalt", 1, 5),
+        ("train", "asphalt", 2, 5),
+        ("train", "grass", 1, 5),
+        ("train", "grass", 2, 5),
+        ("validate", "asphalt", 1, 5),
+        ("validate", "grass", 1, 5),
     ]
     assert all(r["on_terrain_by_ground_truth"] == 5 for r in view["rounds"])
     assert view["collected"] == {"asphalt": 10, "grass": 10} and (out / "terrain_model.skops").is_file()
-    assert len(list(out.glob("*.jsonl"))) == 4
+    assert view["validated"] == {"asphalt": 5, "grass": 5}
+    # asphalt and grass are far apart: the validation walk holds, and the kernel chosen on it is reported
+    assert view["validation_accuracy"] == 1.0 and view["svm_c"] in (1.0, 10.0, 100.0) and view["svm_gamma"]
+    assert len(list(out.glob("*.jsonl"))) == 4 and len(list((out / "validation").glob("*.jsonl"))) == 2
     assert main(["sim", "learn", "--terrains", "asphalt", "--out", str(tmp_path / "t")]) == 2  # one terrain: refused
     assert "terrains: need at least 2" in capsys.readouterr().err
 
@@ -196,3 +214,59 @@ def test_a_reused_directory_keeps_its_model(tmp_path):
     s = LearningSession(plan_from(["asphalt", "grass"], 5, "manual"), tmp_path, world="park-straight")
     assert s.model_path.name.startswith("terrain_model-") and s.model_path.suffix == ".skops"
     assert (tmp_path / "terrain_model.skops").read_bytes() == b"an earlier model"
+
+
+def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed(rt, tmp_path):
+    """The validation walk chooses the kernel and judges the model; the model waits in review. Here
+    the user put the robot on the grass for the asphalt's validation round: the walk disagrees with
+    the training rounds, the accuracy falls below learning.min_validation_accuracy and accept is
+    refused until confirmed. The card in the model file says what it was trained and validated on."""
+    from server.learning.session import pose_for
+    from server.terrain.card import card_of
+    from server.terrain.dataset import load_model
+
+    out = tmp_path / "session"
+    old_model = rt.terrain_model
+    rt.start_learning(["asphalt", "grass"], cycles=6, drive="manual", out=out, validate=5)
+    run(rt, 0.1)
+    rt.teleop(0.03, 0.0)
+    rng = np.random.default_rng(0)
+    for phase, terrain, stand_on in (
+        ("train", "asphalt", "asphalt"),
+        ("train", "grass", "grass"),
+        ("validate", "asphalt", "grass"),  # the user's mistake
+        ("validate", "grass", "grass"),
+    ):
+        assert (rt.learning.wizard.phase, rt.learning.wizard.terrain) == (phase, terrain)
+        rt.place(*pose_for(rt.world, stand_on, 8, rng))
+        rt.learning_action("placed")
+        until(rt, "ask")
+        rt.learning_action("next")
+    val_files = sorted((out / "validation").glob("*.jsonl"))
+    assert [f.name.rsplit("-", 1)[-1] for f in val_files] == ["asphalt.jsonl", "grass.jsonl"]
+    assert all(json.loads(line)["meta"]["phase"] == "validate" for f in val_files for line in f.read_text().splitlines())
+    rt.learning_action("train")
+    end = time.monotonic() + 120
+    while rt.learning.wizard.state.value == "training" and time.monotonic() < end:
+        run(rt, 0.2)
+    run(rt, 0.1)
+    v = rt.learning.view()
+    assert v["state"] == "review", v["message"]
+    assert rt.terrain_model is old_model  # not loaded before the user accepts
+    acc = v["result"]["validation_accuracy"]
+    assert acc <= 0.6 and v["below_minimum"] and "below the minimum 90%" in v["message"]  # 5 of 10 cycles mislabelled
+    assert (out / "terrain_model.skops.validation.png").is_file()
+    assert len(v["result"]["kernel_grid"]) == 15
+    with pytest.raises(ValueError, match="below learning.min_validation_accuracy 90%; confirm"):
+        rt.learning_action("accept")
+    assert rt.learning.wizard.state.value == "review"
+    rt.learning_action("accept", confirm=True)
+    run(rt, 0.1)
+    assert rt.learning.wizard.state.value == "done" and rt.terrain_model is not old_model
+    card = rt.snapshot().terrain_model["card"]
+    assert card["card"] == "stored" and card["validation_accuracy"] == acc
+    stored = card_of(load_model(out / "terrain_model.skops"))
+    assert stored["cycles_per_terrain"] == {"asphalt": 6, "grass": 6}
+    assert stored["validation_cycles_per_terrain"] == {"asphalt": 5, "grass": 5}
+    assert stored["robot"] == "sim:park-straight" and stored["drive"] == "manual" and stored["chosen_on"] == "validation walk"
+    assert (stored["svm_gamma"], stored["svm_c"]) == (v["result"]["svm_gamma"], v["result"]["svm_c"])

@@ -69,3 +69,18 @@ def test_unknown_action_is_refused(client):
     assert r.status_code == 422 and r.json()["detail"].startswith("action:")
     r = client.post("/api/learning/placed")
     assert r.status_code == 422 and "no session" in r.json()["detail"]
+
+
+def test_accept_is_refused_out_of_review_and_the_model_in_use_shows_its_card(client, tmp_path):
+    client.rt.settings.learning.out_root = str(tmp_path)
+    r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass"], "validation_cycles": 5})
+    assert r.status_code == 200 and r.json()["learning"]["validate_cycles"] == 5
+    assert r.json()["learning"]["phase"] == "train" and r.json()["learning"]["round_cycles"] == 30
+    r = client.post("/api/learning/accept", params={"confirm": "true"})
+    assert r.status_code == 422 and r.json()["detail"] == "accept: only in state review (state is place)"
+    r = client.post("/api/learning/accept", params={"confirm": "perhaps"})
+    assert r.status_code == 422 and r.json()["detail"].startswith("confirm:")
+    r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass"], "validation_cycles": -1})
+    assert r.status_code == 422 and r.json()["detail"].startswith("validation_cycles:")
+    card = client.get("/api/terrain-model").json()["card"]
+    assert card["card"] == "derived" and card["terrains"]  # the shipped model: no card in its file
