@@ -188,6 +188,8 @@ class FakeRuntime:
         drive: str | None = None,
         out: str | Path | None = None,
         validate: int | None = None,
+        extend: str | Path | None = None,
+        merge: list[str | Path] | None = None,
     ) -> dict:
         raise ValueError("learning: the fake runtime has no wizard")
 

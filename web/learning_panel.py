@@ -52,6 +52,17 @@ def learning_markdown(view: dict | None) -> str:
         + f", {view['drive']}",
         f"- kept cycles: {got}" + (f" ({view['discarded']} discarded)" if view["discarded"] else ""),
     ]
+    earlier = view.get("earlier") or {}
+    if earlier.get("cycles") or earlier.get("validation_cycles"):
+        lines.append(
+            "- with earlier data: "
+            + ", ".join(f"{k} {v}" for k, v in earlier.get("cycles", {}).items())
+            + (
+                "; validation " + ", ".join(f"{k} {v}" for k, v in earlier["validation_cycles"].items())
+                if earlier.get("validation_cycles")
+                else ""
+            )
+        )
     if view.get("validated"):
         lines.append("- validation cycles: " + ", ".join(f"{k} {v}" for k, v in view["validated"].items()))
     if view["state"] == "collect":

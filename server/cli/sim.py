@@ -59,6 +59,13 @@ def register_learn(sim: argparse._SubParsersAction) -> None:
         help="cycles per terrain of the validation walk (default: learning.validation_cycles; 0: none)",
     )
     le.add_argument(
+        "--extend",
+        type=Path,
+        default=None,
+        help="an earlier session directory whose kept rounds count (sessions add up)",
+    )
+    le.add_argument("--merge", type=Path, action="append", default=[], help="a dataset trained on too (repeatable)")
+    le.add_argument(
         "--confirm",
         action="store_true",
         help="accept the model even below learning.min_validation_accuracy (else it stays in review, not loaded)",
@@ -85,6 +92,8 @@ def learn_cmd(args: argparse.Namespace) -> int:
         settings=Settings.load(args.config),
         validate=args.validate,
         confirm=args.confirm,
+        extend=args.extend,
+        merge=list(args.merge),
     )
     if args.json:
         print(json.dumps(view))

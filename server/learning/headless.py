@@ -34,6 +34,8 @@ def learn_in_sim(
     settings: Settings | None = None,
     validate: int | None = None,
     confirm: bool = False,
+    extend: str | Path | None = None,
+    merge: list[str | Path] | None = None,
     round_limit_s: float = 600.0,
     train_limit_s: float = 600.0,
 ) -> dict:
@@ -51,7 +53,7 @@ def learn_in_sim(
     per_round: list[dict] = []
     try:
         run = lambda s: asyncio.run(rt.run(seconds=s))  # noqa: E731
-        rt.start_learning(list(terrains), cycles, drive, out, validate)
+        rt.start_learning(list(terrains), cycles, drive, out, validate, extend, merge)
         session = rt.learning
         assert session is not None
         rt.teleop(settings.gait.default_speed_m_s, 0.0)

@@ -33,6 +33,7 @@ from control.learning import LearningError, LearningPlan, LearningState, Learnin
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
 from server.config.settings import Settings
+from server.learning.sources import VALIDATION_DIR, EarlierData
 from server.terrain.dataset import DatasetWriter, _fsync_dir
 from server.terrain.training import TrainResult, save_result, train_dataset, train_validated
 
@@ -40,14 +41,23 @@ MODEL_NAME = "terrain_model.skops"
 #: The user's steps (REST ``POST /api/learning/{action}``, the dashboard's buttons).
 LEARNING_ACTIONS: tuple[str, ...] = ("place", "placed", "repeat", "more", "next", "train", "accept", "cancel")
 DISCARDED_SUFFIX = ".discarded"
-VALIDATION_DIR = "validation"
 
 
 class LearningSession:
     """One run of the wizard: plan, directory, the round being written, the training result."""
 
-    def __init__(self, plan: LearningPlan, out_dir: str | Path, *, world: str, class_map: ClassMap | None = None) -> None:
+    def __init__(
+        self,
+        plan: LearningPlan,
+        out_dir: str | Path,
+        *,
+        world: str,
+        class_map: ClassMap | None = None,
+        earlier: EarlierData | None = None,
+    ) -> None:
         self.class_map = class_map or ClassMap()
+        #: rounds of an earlier session and merged datasets, trained on with this session's (server/learning/sources.py)
+        self.earlier = earlier or EarlierData()
         #: the path-search mode (Alg. 4.4) that keeps the robot on each terrain (semi-autonomous
         #: drive); every label must map to a generic class (Table 5.1)
         self.search_modes = {t: search_mode_for(t, self.class_map) for t in plan.terrains}
@@ -182,11 +192,15 @@ class LearningSession:
     def train_blocking(self, settings: Settings) -> TerrainModel | None:
         """Fit and save the model from every kept round (with a validation walk: the kernel chosen
         on it, the model then waits in review); the wizard ends done, review or failed (data kept)."""
-        meta = {"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}}
+        meta: dict[str, dict[str, Any]] = {"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}}
         kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
         val_dir = str(self.out_dir / VALIDATION_DIR)
-        train_files = [f for f in kept if str(Path(f).parent) != val_dir]
-        val_files = [f for f in kept if str(Path(f).parent) == val_dir]
+        mine_train = [f for f in kept if str(Path(f).parent) != val_dir]
+        mine_val = [f for f in kept if str(Path(f).parent) == val_dir]
+        train_files = list(dict.fromkeys(self.earlier.train_files + mine_train))  # extend into the same directory
+        val_files = list(dict.fromkeys(self.earlier.val_files + mine_val))
+        if self.earlier.train_files or self.earlier.val_files:
+            meta["learning"]["earlier"] = self.earlier.view()
 
         def progress(text: str) -> None:
             with self._lock:
@@ -246,6 +260,7 @@ class LearningSession:
                 self._view = {
                     **w.to_dict(), "eta_s": self.eta_s, "round_truth": list(self.truth), "out": str(self.out_dir),
                     "world": self.world, "files": list(self.files), "result": dict(self.result),
+                    "earlier": self.earlier.view(),
                 }
             return self._view
 

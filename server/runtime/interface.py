@@ -60,6 +60,8 @@ class RuntimeInterface(Protocol):
         drive: str | None = None,
         out: str | Path | None = None,
         validate: int | None = None,
+        extend: str | Path | None = None,
+        merge: list[str | Path] | None = None,
     ) -> dict[str, Any]: ...
 
     def learning_action(self, action: str, confirm: bool = False) -> dict[str, Any]: ...

@@ -240,9 +240,11 @@ class Runtime(Loops):
         drive: str | None = None,
         out: str | Path | None = None,
         validate: int | None = None,
+        extend: str | Path | None = None,
+        merge: list[str | Path] | None = None,
     ) -> dict[str, Any]:
         """Start a wizard session: mode learning, the robot stands until it is placed on the first terrain."""
-        return self.wizard.start(terrains, cycles, drive, out, validate)
+        return self.wizard.start(terrains, cycles, drive, out, validate, extend, merge)
 
     def learning_action(self, action: str, confirm: bool = False) -> dict[str, Any]:
         """The user's step in the wizard (placed, place, repeat, more, next, train, accept, cancel)."""

@@ -28,6 +28,7 @@ from perception.records import GaitCycle
 from perception.terrain.features import CycleWindow
 from server.config.settings import Settings
 from server.learning.session import LEARNING_ACTIONS, LearningSession, default_out_dir, pose_for
+from server.learning.sources import earlier_data
 from server.runtime.commands import CommandQueue
 from server.runtime.rows import CycleRow
 from server.runtime.snapshot import Mode
@@ -83,9 +84,13 @@ class WizardLink:
         drive: str | None = None,
         out: str | Path | None = None,
         validate: int | None = None,
+        extend: str | Path | None = None,
+        merge: list[str | Path] | None = None,
     ) -> dict[str, Any]:
         """Start a session: mode learning, the robot stands until it is placed on the first terrain.
-        ``validate``: cycles per terrain of the validation walk (None: learning.validation_cycles; 0: none)."""
+        ``validate``: cycles per terrain of the validation walk (None: learning.validation_cycles; 0: none).
+        ``extend``: an earlier session's directory whose kept rounds count (its new rounds go there
+        unless ``out``); ``merge``: datasets trained on too (server/learning/sources.py)."""
         rt = self.rt
         ls = rt.settings.learning
         plan = plan_from(
@@ -95,13 +100,14 @@ class WizardLink:
             ls.validation_cycles if validate is None else validate,
         )
         world = rt.world.name if rt.world is not None else "real"
-        out_dir = Path(out) if out else default_out_dir(ls.out_root, world)
+        earlier = earlier_data(extend, merge)
+        out_dir = Path(out) if out else Path(extend) if extend else default_out_dir(ls.out_root, world)
         with rt.commands.lock:
             if self.session is not None and not self.session.wizard.finished:
                 state = self.session.wizard.state.value
                 raise ValueError(f"learning: a session is running (state {state}); cancel it first")
             class_map = getattr(rt.terrain_model, "class_map", None)
-            session = LearningSession(plan, out_dir, world=world, class_map=class_map)
+            session = LearningSession(plan, out_dir, world=world, class_map=class_map, earlier=earlier)
             self.session = session  # the wizard answers at once; the robot follows at the next tick
 
         def apply() -> None:

@@ -75,6 +75,19 @@ class LearningStartBody(_Body):
         min_length=1,
         description="Session directory under learning.out_root (a relative name, no '..'); null = <world>-<UTC time>",
     )
+    extend: str | None = Field(
+        None,
+        min_length=1,
+        description=(
+            "An earlier session's directory under learning.out_root (relative, no '..') whose kept rounds and "
+            "validation walk count; the new rounds go there unless out is given"
+        ),
+    )
+    merge: list[str] = Field(
+        default_factory=list,
+        max_length=100,
+        description="Datasets under learning.out_root (relative names, no '..') trained on with the session's rounds",
+    )
     validation_cycles: int | None = Field(
         None,
         ge=0,

@@ -27,16 +27,33 @@ def router(runtime: RuntimeInterface) -> APIRouter:
     @router.post("/api/learning/start", tags=["learning"], responses=errors(422))
     async def learning_start(body: LearningStartBody) -> dict:
         """Start a session: the robot stands until it is placed on the first terrain."""
-        out = None
-        if body.out is not None:  # a client may name a session, not write anywhere on the server
-            rel = Path(body.out)
+        root = Path(runtime.settings.learning.out_root)
+
+        def under_root(field: str, name: str | None) -> Path | None:
+            """A client may name a directory under learning.out_root, not reach anywhere on the server."""
+            if name is None:
+                return None
+            rel = Path(name)
             if rel.is_absolute() or ".." in rel.parts:
                 raise HTTPException(
-                    422, detail=f"out: {body.out!r} must be a relative name under learning.out_root, without '..'"
+                    422, detail=f"{field}: {name!r} must be a relative name under learning.out_root, without '..'"
                 )
-            out = Path(runtime.settings.learning.out_root) / rel
+            return root / rel
+
+        out = under_root("out", body.out)
+        extend = under_root("extend", body.extend)
+        merge: list[str | Path] = [
+            p for k, m in enumerate(body.merge) if (p := under_root(f"merge.{k}", m)) is not None
+        ]
         view = await asyncio.to_thread(
-            runtime.start_learning, body.terrains, body.cycles, body.drive, out, body.validation_cycles
+            runtime.start_learning,
+            body.terrains,
+            body.cycles,
+            body.drive,
+            out,
+            body.validation_cycles,
+            extend,
+            merge,
         )
         return {"ok": True, "learning": view}
 

@@ -270,3 +270,44 @@ def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed
     assert stored["validation_cycles_per_terrain"] == {"asphalt": 5, "grass": 5}
     assert stored["robot"] == "sim:park-straight" and stored["drive"] == "manual" and stored["chosen_on"] == "validation walk"
     assert (stored["svm_gamma"], stored["svm_c"]) == (v["result"]["svm_gamma"], v["result"]["svm_c"])
+
+
+def test_a_session_extends_an_earlier_one_and_its_kept_rounds_count(rt, tmp_path):
+    """Sessions add up: a second session names the first's directory; its model is trained on the
+    first's kept rounds (not the discarded one) and the second's, and the first's model file stays."""
+    out = tmp_path / "first"
+
+    def walk(terrains, repeat_first=False):
+        rt.teleop(0.03, 0.0)
+        for k, _ in enumerate(terrains):
+            for attempt in range(2 if repeat_first and k == 0 else 1):
+                rt.learning_action("place")
+                rt.learning_action("placed")
+                until(rt, "ask")
+                if repeat_first and k == 0 and attempt == 0:
+                    rt.learning_action("repeat")
+            rt.learning_action("next")
+        rt.learning_action("train")
+        end = time.monotonic() + 120
+        while rt.learning.wizard.state.value == "training" and time.monotonic() < end:
+            run(rt, 0.2)
+        run(rt, 0.1)
+        assert rt.learning.wizard.state.value == "done", rt.learning.wizard.message
+
+    rt.start_learning(["asphalt", "grass"], cycles=6, drive="manual", out=out, validate=0)
+    run(rt, 0.1)
+    walk(["asphalt", "grass"], repeat_first=True)  # one asphalt round thrown away: 6 kept, 6 aside
+    first_model = (out / "terrain_model.skops").read_bytes()
+    with pytest.raises(ValueError, match="extend: .* is not a session directory"):
+        rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=tmp_path / "none", validate=0)
+    with pytest.raises(ValueError, match="merge: .*: no .jsonl dataset files there"):
+        rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=out, merge=[tmp_path], validate=0)
+    view = rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=out, validate=0)
+    assert view["out"] == str(out) and view["earlier"]["cycles"] == {"asphalt": 6, "grass": 6}
+    run(rt, 0.1)
+    walk(["grass", "dirt"])
+    meta = rt.terrain_model.metadata
+    assert meta["cycles_per_label"] == {"asphalt": 6, "dirt": 5, "grass": 11}
+    assert meta["learning"]["earlier"]["train_files"] == 2
+    assert rt.learning.model_path.name.startswith("terrain_model-")  # the first's model is not overwritten
+    assert (out / "terrain_model.skops").read_bytes() == first_model

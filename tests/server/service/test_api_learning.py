@@ -84,3 +84,15 @@ def test_accept_is_refused_out_of_review_and_the_model_in_use_shows_its_card(cli
     assert r.status_code == 422 and r.json()["detail"].startswith("validation_cycles:")
     card = client.get("/api/terrain-model").json()["card"]
     assert card["card"] == "derived" and card["terrains"]  # the shipped model: no card in its file
+
+
+def test_extend_and_merge_name_directories_under_the_learning_root(client, tmp_path):
+    client.rt.settings.learning.out_root = str(tmp_path)
+    for body, field in (
+        ({"extend": "/etc"}, "extend: '/etc' must be a relative name"),
+        ({"merge": ["ok", "../x"]}, "merge.1: '../x' must be a relative name"),
+        ({"extend": "nothing-here"}, "extend: "),
+    ):
+        r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass"], **body})
+        assert r.status_code == 422 and r.json()["detail"].startswith(field), r.json()
+    assert client.get("/api/learning").json() == {"state": None}
