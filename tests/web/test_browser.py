@@ -308,3 +308,66 @@ def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, bro
     finally:
         page.close()
         _post(f"{rest}/api/stop")
+
+
+def _images(page) -> int:
+    return page.evaluate("() => Array.from(document.querySelectorAll('img')).filter(i => i.naturalWidth >= 200).length")
+
+
+def test_the_whole_wizard_with_its_validation_walk_and_acceptance(service, browser):
+    """Issue 16, as a person does it at the dashboard: plan two terrains with a validation walk,
+    start, and for each round let the sim place the robot and press placed, then next; train; read
+    the validation accuracy and see its confusion matrix as a picture; accept (ticking the confirm
+    box first if the accuracy is below the minimum); the model panel then shows the model's card."""
+    rest = service["rest"]
+    _post(f"{rest}/api/stop")
+    page = browser.new_page(viewport={"width": 1400, "height": 1400})
+    try:
+        page.goto(service["dashboard"], wait_until="domcontentloaded", timeout=60_000)
+        page.get_by_text("Learning", exact=True).click(timeout=60_000)
+        for label, value in (("Terrains", "asphalt, grass"), ("Cycles per terrain", "5"), ("Validation cycles", "3")):
+            box = _input(page, label)
+            box.fill(value)
+            box.press("Enter")
+        time.sleep(0.5)
+        _wait(lambda: _enabled(page, "Start learning"), 30, "Start learning on")
+        page.get_by_role("button", name="Start learning").click()
+        v = _wait(lambda: (s := _get(f"{rest}/api/learning"))["state"] == "place" and s, 20, "a wizard session")
+        assert v["terrains"] == ["asphalt", "grass"] and v["cycles"] == 5 and v["validate_cycles"] == 3
+        for phase, terrain in (
+            ("train", "asphalt"),
+            ("train", "grass"),
+            ("validate", "asphalt"),
+            ("validate", "grass"),
+        ):
+            page.get_by_text(f"place the robot on {terrain}").first.wait_for(timeout=30_000)  # what to do, in words
+            _wait(lambda: _enabled(page, "place") and _enabled(page, "placed"), 30, "place and placed on")
+            page.get_by_role("button", name="place", exact=True).click()
+            page.get_by_role("button", name="placed", exact=True).click()
+            s = _wait(lambda: (s := _get(f"{rest}/api/learning"))["state"] == "collect" and s, 20, "collecting")
+            assert (s["phase"], s["terrain"]) == (phase, terrain)
+            _wait(lambda: _get(f"{rest}/api/learning")["state"] == "ask", 300, f"the {phase} round on {terrain}")
+            _wait(lambda: _enabled(page, "next"), 30, "next on")
+            page.get_by_role("button", name="next", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/learning")["state"] == "ready", 20, "ready to train")
+        _wait(lambda: _enabled(page, "train"), 30, "train on")
+        images = _images(page)
+        page.get_by_role("button", name="train", exact=True).click()
+        v = _wait(lambda: (s := _get(f"{rest}/api/learning"))["state"] == "review" and s, 120, "the model in review")
+        acc = v["result"]["validation_accuracy"]
+        assert v["validated"] == {"asphalt": 3, "grass": 3} and 0.0 <= acc <= 1.0
+        page.get_by_text(f"validation walk {acc:.1%}").first.wait_for(timeout=30_000)  # the accuracy, shown
+        _wait(lambda: _images(page) > images, 30, "the validation walk's confusion matrix as a picture")
+        assert _get(f"{rest}/api/terrain-model")["source"] == "shipped"  # nothing loaded before accept
+        if v["below_minimum"]:
+            page.get_by_text("Confirm below the minimum").click()
+        _wait(lambda: _enabled(page, "accept"), 30, "accept on")
+        page.get_by_role("button", name="accept", exact=True).click()
+        _wait(lambda: _get(f"{rest}/api/learning")["state"] == "done", 30, "accepted")
+        model = _wait(lambda: (m := _get(f"{rest}/api/terrain-model"))["source"] == "learned" and m, 30, "loaded")
+        assert model["card"]["validation_accuracy"] == acc and model["card"]["card"] == "stored"
+        page.get_by_text(f"validation walk: {acc:.1%}").first.wait_for(timeout=30_000)  # the card, in the model panel
+    finally:
+        page.close()
+        _post(f"{rest}/api/stop")
+        _post(f"{rest}/api/terrain-model/shipped")
