@@ -66,6 +66,13 @@ def register_learn(sim: argparse._SubParsersAction) -> None:
     )
     le.add_argument("--merge", type=Path, action="append", default=[], help="a dataset trained on too (repeatable)")
     le.add_argument(
+        "--repeat-below",
+        type=float,
+        default=None,
+        help="repeat a round of which fewer than this fraction of cycles were on the terrain by ground truth",
+    )
+    le.add_argument("--max-repeats", type=int, default=2, help="repeats per round with --repeat-below")
+    le.add_argument(
         "--confirm",
         action="store_true",
         help="accept the model even below learning.min_validation_accuracy (else it stays in review, not loaded)",
@@ -94,6 +101,8 @@ def learn_cmd(args: argparse.Namespace) -> int:
         confirm=args.confirm,
         extend=args.extend,
         merge=list(args.merge),
+        repeat_below=args.repeat_below,
+        max_repeats=args.max_repeats,
     )
     if args.json:
         print(json.dumps(view))
@@ -102,7 +111,7 @@ def learn_cmd(args: argparse.Namespace) -> int:
             walk = "validation walk" if r["phase"] == "validate" else "round"
             print(
                 f"{r['terrain']} {walk} {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
-                "(ground truth)"
+                "(ground truth)" + (": repeated" if r["repeated"] else "")
             )
         print(view["message"])
     return 0 if view["state"] == "done" else 1

@@ -9,6 +9,8 @@ the validation walk (one round per terrain, ``validate`` cycles each, from anoth
 ``learning.min_validation_accuracy``; else the session stays in review, the model not loaded).
 Deterministic by seed; the result says, round by round, how many recorded cycles the simulator's
 ground truth puts on the terrain named, and the validation accuracy with the chosen gamma and C.
+``repeat_below``: as a person reading the round's message would, ``repeat`` a round of which fewer
+than this fraction of cycles were on the terrain by ground truth (at most ``max_repeats`` times).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ def learn_in_sim(
     confirm: bool = False,
     extend: str | Path | None = None,
     merge: list[str | Path] | None = None,
+    repeat_below: float | None = None,
+    max_repeats: int = 2,
     round_limit_s: float = 600.0,
     train_limit_s: float = 600.0,
 ) -> dict:
@@ -44,6 +48,10 @@ def learn_in_sim(
 
     if rounds < 1:
         raise ValueError(f"rounds: must be >= 1, got {rounds}")
+    if repeat_below is not None and not 0.0 < repeat_below <= 1.0:
+        raise ValueError(f"repeat_below: must be in (0, 1], got {repeat_below}")
+    if max_repeats < 0:
+        raise ValueError(f"max_repeats: must be >= 0, got {max_repeats}")
     settings = without_deadman(settings)  # manual drive: one straight command for the session
     drive = drive or settings.learning.drive
     validate = settings.learning.validation_cycles if validate is None else validate
@@ -62,18 +70,28 @@ def learn_in_sim(
         for phase, names, n_rounds in walks:
             for terrain in names:
                 for r in range(n_rounds):
-                    rt.learning_action("place")
-                    rt.learning_action("placed")
-                    t_end = rt.clock.now() + round_limit_s
-                    while session.wizard.state.value == "collect":
-                        if rt.clock.now() > t_end:
-                            want = session.wizard.round_cycles
-                            raise ValueError(f"sim learn: {terrain}: no {want} classified cycles in {round_limit_s:.0f} s")
-                        run(2.0)
-                    on, n = session.truth
-                    per_round.append(
-                        {"phase": phase, "terrain": terrain, "round": r + 1, "cycles": n, "on_terrain_by_ground_truth": on}
-                    )
+                    for attempt in range(max_repeats + 1):
+                        rt.learning_action("place")
+                        rt.learning_action("placed")
+                        t_end = rt.clock.now() + round_limit_s
+                        while session.wizard.state.value == "collect":
+                            if rt.clock.now() > t_end:
+                                want = session.wizard.round_cycles
+                                raise ValueError(
+                                    f"sim learn: {terrain}: no {want} classified cycles in {round_limit_s:.0f} s"
+                                )
+                            run(2.0)
+                        on, n = session.truth
+                        bad = repeat_below is not None and n and on < repeat_below * n and attempt < max_repeats
+                        per_round.append(
+                            {
+                                "phase": phase, "terrain": terrain, "round": r + 1, "cycles": n,
+                                "on_terrain_by_ground_truth": on, "repeated": bool(bad),
+                            }
+                        )  # fmt: skip
+                        if not bad:
+                            break
+                        rt.learning_action("repeat")
                     rt.learning_action("more" if r < n_rounds - 1 else "next")
         rt.learning_action("train")
         t_end = time.monotonic() + train_limit_s
