@@ -91,3 +91,18 @@ def test_busy_names_what_takes_time():
 def test_model_markdown():
     assert "**shipped** (4 sub-terrains" in model_markdown(_status())
     assert "none" in model_markdown(_status(model=None))
+
+
+def test_model_markdown_shows_the_card():
+    card = {
+        "card": "stored", "n_cycles": 150, "cycles_per_terrain": {"asphalt": 75, "grass": 75},
+        "validation_accuracy": 0.92, "svm_gamma": 3e-05, "svm_c": 100.0, "robot": "sim:park-straight",
+        "created_utc": "2026-12-16T21:05:00Z", "feature_version": 1, "settings_sha256": "bb7f55d88c092577",
+    }  # fmt: skip
+    text = model_markdown(_status(model={**SHIPPED, "source": "learned", "card": card}))
+    assert "150 training cycles (asphalt 75, grass 75)" in text
+    assert "validation walk: **92.0%**, gamma 3e-05, C 100.0" in text
+    assert "sim:park-straight, 2026-12-16T21:05:00Z, feature version 1, settings bb7f55d88c092577" in text
+    derived = {**card, "card": "derived", "validation_accuracy": None, "settings_sha256": None}
+    text = model_markdown(_status(model={**SHIPPED, "card": derived}))
+    assert "validation walk: none" in text and "(no card in the file: from its metadata)" in text
