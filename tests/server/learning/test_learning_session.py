@@ -311,3 +311,12 @@ def test_a_session_extends_an_earlier_one_and_its_kept_rounds_count(rt, tmp_path
     assert meta["learning"]["earlier"]["train_files"] == 2
     assert rt.learning.model_path.name.startswith("terrain_model-")  # the first's model is not overwritten
     assert (out / "terrain_model.skops").read_bytes() == first_model
+
+
+def test_sim_learn_refuses_a_repeat_fraction_outside_0_1(tmp_path, capsys):
+    from server.cli.main import main
+
+    args = ["sim", "learn", "--terrains", "asphalt,grass", "--out", str(tmp_path / "s"), "--repeat-below", "1.5"]
+    assert main(args) == 2
+    assert "repeat_below: must be in (0, 1], got 1.5" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # refused before the simulator starts
