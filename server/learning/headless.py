@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from control.learning import plan_from
 from server.config.settings import Settings, without_deadman
@@ -55,7 +55,9 @@ def learn_in_sim(
     settings = without_deadman(settings)  # manual drive: one straight command for the session
     drive = drive or settings.learning.drive
     validate = settings.learning.validation_cycles if validate is None else validate
-    plan_from(list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive, validate)  # before the sim starts
+    plan_from(
+        list(terrains), settings.learning.cycles_per_terrain if cycles is None else cycles, drive, validate
+    )  # before the sim starts
     rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=drive == "semi-autonomous")
     t0 = time.monotonic()
     per_round: list[dict] = []
@@ -106,7 +108,10 @@ def learn_in_sim(
         run(0.1)
         view = dict(session.view())  # the session caches its view: a copy to add to
         view.update(
-            world=rt.world.name, seed=seed, rounds=per_round, sim_s=round(rt.clock.now(), 1),
+            world=rt.world.name,
+            seed=seed,
+            rounds=per_round,
+            sim_s=round(rt.clock.now(), 1),
             wall_s=round(time.monotonic() - t0, 1),
             validation_accuracy=session.result.get("validation_accuracy"),
             svm_gamma=session.result.get("svm_gamma"),

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from perception.records import GaitCycle
 from control.learning import LearningError, LearningPlan, LearningState, LearningWizard, search_mode_for
+from perception.records import GaitCycle
 from perception.terrain.classes import ClassMap
 from perception.terrain.classifier import MIN_CYCLES_PER_CLASS, TerrainModel
 from server.config.settings import Settings
@@ -62,7 +62,9 @@ class LearningSession:
         #: drive); every label must map to a generic class (Table 5.1)
         self.search_modes = {t: search_mode_for(t, self.class_map) for t in plan.terrains}
         if plan.cycles < MIN_CYCLES_PER_CLASS:
-            raise LearningError(f"cycles: at least {MIN_CYCLES_PER_CLASS} per terrain are needed to train, got {plan.cycles}")
+            raise LearningError(
+                f"cycles: at least {MIN_CYCLES_PER_CLASS} per terrain are needed to train, got {plan.cycles}"
+            )
         self.out_dir = Path(out_dir)
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -183,7 +185,9 @@ class LearningSession:
             if w.walking:
                 w.message = w.message.removesuffix("; wait") + f" (about {self.eta_s:.0f} s left); wait"
             if not self.wizard.walking and self.truth[1]:
-                self.wizard.message += f" (sim ground truth: {self.truth[0]} of {self.truth[1]} cycles on {self.wizard.terrain})"
+                self.wizard.message += (
+                    f" (sim ground truth: {self.truth[0]} of {self.truth[1]} cycles on {self.wizard.terrain})"
+                )
             if not self.wizard.walking:
                 self._close_writer()
             return True
@@ -192,7 +196,9 @@ class LearningSession:
     def train_blocking(self, settings: Settings) -> TerrainModel | None:
         """Fit and save the model from every kept round (with a validation walk: the kernel chosen
         on it, the model then waits in review); the wizard ends done, review or failed (data kept)."""
-        meta: dict[str, dict[str, Any]] = {"learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}}
+        meta: dict[str, dict[str, Any]] = {
+            "learning": {"drive": self.plan.drive, "terrains": list(self.plan.terrains), "world": self.world}
+        }
         kept = [f for f in self.files if f.endswith(".jsonl") and Path(f).exists()]
         val_dir = str(self.out_dir / VALIDATION_DIR)
         mine_train = [f for f in kept if str(Path(f).parent) != val_dir]
@@ -210,20 +216,33 @@ class LearningSession:
             res: TrainResult
             if self.plan.validate:
                 res = train_validated(
-                    train_files, val_files, settings, class_map=self.class_map, cv=2, metadata=meta,
-                    drive=self.plan.drive, progress=progress,
+                    train_files,
+                    val_files,
+                    settings,
+                    class_map=self.class_map,
+                    cv=2,
+                    metadata=meta,
+                    drive=self.plan.drive,
+                    progress=progress,
                 )
             else:
-                res = train_dataset(train_files, settings, class_map=self.class_map, cv=2, metadata=meta, drive=self.plan.drive)
+                res = train_dataset(
+                    train_files, settings, class_map=self.class_map, cv=2, metadata=meta, drive=self.plan.drive
+                )
             save_result(res, self.model_path)
-        except Exception as e:  # noqa: BLE001 — whatever fails, the wizard must not stay in training
+        except Exception as e:
             with self._lock:
                 self.wizard.trained(False, f"training failed: {e}")
                 self.result = {"error": f"{type(e).__name__}: {e}"}
             return None
         acc = res.report.accuracy if res.report else float("nan")
         summary = f"model {self.model_path.name}: 2-fold CV {acc:.1%} on {res.n_cycles} cycles"
-        result: dict[str, Any] = {"model": str(self.model_path), "n_cycles": res.n_cycles, "cv_accuracy": acc, **res.files}
+        result: dict[str, Any] = {
+            "model": str(self.model_path),
+            "n_cycles": res.n_cycles,
+            "cv_accuracy": acc,
+            **res.files,
+        }
         val = None
         if res.validation is not None and res.choice is not None:
             val = res.validation.accuracy
@@ -246,7 +265,9 @@ class LearningSession:
         with self._lock:
             self.result = result
             self.model = res.model
-            self.wizard.trained(True, summary, validation_accuracy=val, min_accuracy=settings.learning.min_validation_accuracy)
+            self.wizard.trained(
+                True, summary, validation_accuracy=val, min_accuracy=settings.learning.min_validation_accuracy
+            )
         return res.model
 
     def view(self) -> dict:
@@ -258,8 +279,13 @@ class LearningSession:
             if key != self._view_key:
                 self._view_key = key
                 self._view = {
-                    **w.to_dict(), "eta_s": self.eta_s, "round_truth": list(self.truth), "out": str(self.out_dir),
-                    "world": self.world, "files": list(self.files), "result": dict(self.result),
+                    **w.to_dict(),
+                    "eta_s": self.eta_s,
+                    "round_truth": list(self.truth),
+                    "out": str(self.out_dir),
+                    "world": self.world,
+                    "files": list(self.files),
+                    "result": dict(self.result),
                     "earlier": self.earlier.view(),
                 }
             return self._view
@@ -302,4 +328,12 @@ def default_out_dir(root: str | Path, world: str) -> Path:
     return Path(root) / f"{world}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
 
 
-__all__ = ["LEARNING_ACTIONS", "LearningSession", "world_terrains", "LearningState", "pose_for", "station_for", "default_out_dir"]
+__all__ = [
+    "LEARNING_ACTIONS",
+    "LearningSession",
+    "LearningState",
+    "default_out_dir",
+    "pose_for",
+    "station_for",
+    "world_terrains",
+]

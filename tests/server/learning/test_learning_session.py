@@ -244,7 +244,9 @@ def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed
         rt.learning_action("next")
     val_files = sorted((out / "validation").glob("*.jsonl"))
     assert [f.name.rsplit("-", 1)[-1] for f in val_files] == ["asphalt.jsonl", "grass.jsonl"]
-    assert all(json.loads(line)["meta"]["phase"] == "validate" for f in val_files for line in f.read_text().splitlines())
+    assert all(
+        json.loads(line)["meta"]["phase"] == "validate" for f in val_files for line in f.read_text().splitlines()
+    )
     rt.learning_action("train")
     end = time.monotonic() + 120
     while rt.learning.wizard.state.value == "training" and time.monotonic() < end:
@@ -257,7 +259,7 @@ def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed
     assert acc <= 0.6 and v["below_minimum"] and "below the minimum 90%" in v["message"]  # 5 of 10 cycles mislabelled
     assert (out / "terrain_model.skops.validation.png").is_file()
     assert len(v["result"]["kernel_grid"]) == 15
-    with pytest.raises(ValueError, match="below learning.min_validation_accuracy 90%; confirm"):
+    with pytest.raises(ValueError, match=r"below learning\.min_validation_accuracy 90%; confirm"):
         rt.learning_action("accept")
     assert rt.learning.wizard.state.value == "review"
     rt.learning_action("accept", confirm=True)
@@ -268,7 +270,11 @@ def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed
     stored = card_of(load_model(out / "terrain_model.skops"))
     assert stored["cycles_per_terrain"] == {"asphalt": 6, "grass": 6}
     assert stored["validation_cycles_per_terrain"] == {"asphalt": 5, "grass": 5}
-    assert stored["robot"] == "sim:park-straight" and stored["drive"] == "manual" and stored["chosen_on"] == "validation walk"
+    assert (
+        stored["robot"] == "sim:park-straight"
+        and stored["drive"] == "manual"
+        and stored["chosen_on"] == "validation walk"
+    )
     assert (stored["svm_gamma"], stored["svm_c"]) == (v["result"]["svm_gamma"], v["result"]["svm_c"])
 
 
@@ -298,9 +304,9 @@ def test_a_session_extends_an_earlier_one_and_its_kept_rounds_count(rt, tmp_path
     run(rt, 0.1)
     walk(["asphalt", "grass"], repeat_first=True)  # one asphalt round thrown away: 6 kept, 6 aside
     first_model = (out / "terrain_model.skops").read_bytes()
-    with pytest.raises(ValueError, match="extend: .* is not a session directory"):
+    with pytest.raises(ValueError, match=r"extend: .* is not a session directory"):
         rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=tmp_path / "none", validate=0)
-    with pytest.raises(ValueError, match="merge: .*: no .jsonl dataset files there"):
+    with pytest.raises(ValueError, match=r"merge: .*: no \.jsonl dataset files there"):
         rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=out, merge=[tmp_path], validate=0)
     view = rt.start_learning(["grass", "dirt"], cycles=5, drive="manual", extend=out, validate=0)
     assert view["out"] == str(out) and view["earlier"]["cycles"] == {"asphalt": 6, "grass": 6}
