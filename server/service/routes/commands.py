@@ -135,7 +135,9 @@ def router(runtime: RuntimeInterface) -> APIRouter:
     @router.get("/api/terrain-model", tags=["parameters"])
     async def terrain_model_info() -> dict[str, Any]:
         """The terrain model in use: ``source`` (shipped, file, learned: the wizard's), ``path``,
-        ``terrains`` (the sub-terrains it tells apart); ``{"source": null}`` without one."""
+        ``terrains`` (the sub-terrains it tells apart), ``card`` (what it was trained on, its
+        validation accuracy, date, robot, feature version, settings hash: ``card`` "stored", or
+        "derived" from an older file's metadata; docs/learning.md); ``{"source": null}`` without one."""
         return runtime.snapshot().terrain_model or {"source": None}
 
     @router.post("/api/terrain-model/shipped", tags=["parameters"])
