@@ -52,6 +52,31 @@ def register_learn(sim: argparse._SubParsersAction) -> None:
         "--cycles", type=int, default=None, help="straight cycles per round (default: learning.cycles_per_terrain)"
     )
     le.add_argument("--rounds", type=int, default=1, help="rounds per terrain, each from another place")
+    le.add_argument(
+        "--validate",
+        type=int,
+        default=None,
+        help="cycles per terrain of the validation walk (default: learning.validation_cycles; 0: none)",
+    )
+    le.add_argument(
+        "--extend",
+        type=Path,
+        default=None,
+        help="an earlier session directory whose kept rounds count (sessions add up)",
+    )
+    le.add_argument("--merge", type=Path, action="append", default=[], help="a dataset trained on too (repeatable)")
+    le.add_argument(
+        "--repeat-below",
+        type=float,
+        default=None,
+        help="repeat a round of which fewer than this fraction of cycles were on the terrain by ground truth",
+    )
+    le.add_argument("--max-repeats", type=int, default=2, help="repeats per round with --repeat-below")
+    le.add_argument(
+        "--confirm",
+        action="store_true",
+        help="accept the model even below learning.min_validation_accuracy (else it stays in review, not loaded)",
+    )
     le.add_argument("--drive", choices=["semi-autonomous", "manual"], default=None, help="default: learning.drive")
     le.add_argument("--seed", type=int, default=None, help="simulator seed")
     le.add_argument("--out", type=Path, required=True, help="session directory (round files, model, CV report)")
@@ -72,14 +97,21 @@ def learn_cmd(args: argparse.Namespace) -> int:
         drive=args.drive,
         seed=args.seed,
         settings=Settings.load(args.config),
+        validate=args.validate,
+        confirm=args.confirm,
+        extend=args.extend,
+        merge=list(args.merge),
+        repeat_below=args.repeat_below,
+        max_repeats=args.max_repeats,
     )
     if args.json:
         print(json.dumps(view))
     else:
         for r in view["rounds"]:
+            walk = "validation walk" if r["phase"] == "validate" else "round"
             print(
-                f"{r['terrain']} round {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
-                "(ground truth)"
+                f"{r['terrain']} {walk} {r['round']}: {r['on_terrain_by_ground_truth']} of {r['cycles']} cycles on it "
+                "(ground truth)" + (": repeated" if r["repeated"] else "")
             )
         print(view["message"])
     return 0 if view["state"] == "done" else 1
