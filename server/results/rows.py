@@ -168,17 +168,25 @@ def terrain_model_rows(o: dict) -> list[Row]:
 
 
 def learn_rows(o: dict) -> list[Row]:
-    rounds = o.get("rounds", [])
+    rounds = [r for r in o.get("rounds", []) if r.get("phase") != "validate"]
+    walk = [r for r in o.get("rounds", []) if r.get("phase") == "validate"]
     n = sum(r["cycles"] for r in rounds)
     on = sum(r["on_terrain_by_ground_truth"] for r in rounds)
     acc = o.get("result", {}).get("cv_accuracy")
     per = rounds[0]["cycles"] if rounds else 0
+    val = o.get("validation_accuracy")
+    validation = (
+        f"; validation walk ({sum(r['cycles'] for r in walk)} cycles with turning steps) "
+        f"{_f(val * 100, '.1f')} %, γ {o.get('svm_gamma')} and C {o.get('svm_c')} chosen on it"
+        if val is not None
+        else ""
+    )
     return [
         (
             f"learning wizard, {o.get('drive') or 'semi-autonomous'}, {len(rounds)} terrains x {per} cycles "
             f"({o.get('world')}, seed {o.get('seed')})",
             f"{o['wall_s']:.0f} s wall; {on} of {n} cycles on their terrain; "
-            f"CV {_f(None if acc is None else acc * 100, '.1f')} %",
+            f"CV {_f(None if acc is None else acc * 100, '.1f')} %{validation}",
             "",
         )
     ]
