@@ -277,10 +277,6 @@ class Loops:
         v = float(np.mean(speeds)) if speeds else self.visual[0]
         return v, (float(np.mean(omegas)) if omegas else self.visual[1])
 
-    def visual_turn(self) -> float:
-        """The mean ω of the frames seen during the last cycle (see visual_command)."""
-        return self.visual_command()[1]
-
     def command_cycle(self, speed: float, turn: float) -> None:
         """Command the next gait cycle through the §4.2.3 alternation (it says whether to classify)."""
         cmd = self.scheduler.next(turn)

@@ -62,7 +62,7 @@ class WizardHost(Protocol):
 
     def command_cycle(self, speed: float, turn: float) -> None: ...
 
-    def visual_turn(self) -> float: ...
+    def visual_command(self) -> tuple[float, float]: ...
 
 
 class WizardLink:
@@ -206,7 +206,7 @@ class WizardLink:
                 rt.classify_next = abs(rt.steer[1]) <= rt.settings.tactile.turn_threshold_rad_s
             rt.gait.command(*rt.steer)
         elif rt.gait.phase is None:
-            turn = rt.visual_turn()
+            turn = rt.visual_command()[1]
             amp = rt.settings.learning.validation_turn_rad_s
             if s.wizard.validating and amp > 0 and rt.classify_next:  # after a classified cycle: a turning step
                 turn += amp * (1.0 if self._turns % 4 in (0, 3) else -1.0)

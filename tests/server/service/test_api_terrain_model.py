@@ -50,7 +50,12 @@ def test_revert_to_the_shipped_model(client, tmp_path):
     assert client.post("/api/terrain-model", json={"path": str(learnt)}).status_code == 200
     _tick(rt)
     info = client.get("/api/terrain-model").json()
-    assert info == {"source": "file", "path": str(learnt), "terrains": ["asphalt", "grass"]}
+    assert {k: info[k] for k in ("source", "path", "terrains")} == {
+        "source": "file",
+        "path": str(learnt),
+        "terrains": ["asphalt", "grass"],
+    }
+    assert "card" in info  # the model's card (server/terrain/card.py), derived for a cardless file
     assert client.get("/api/status").json()["terrain_model"]["terrains"] == ["asphalt", "grass"]
     assert rt.terrain_model.sub_labels == ["asphalt", "grass"]
 

@@ -19,11 +19,13 @@ from server.terrain.rebuild import (
 pytestmark = pytest.mark.xdist_group("ray")  # one local Ray at a time
 
 
-def test_the_recipe_is_the_shipped_models_1000_cycles_over_every_shipped_world():
+def test_the_recipe_is_the_shipped_models_1000_cycles_over_its_four_training_worlds():
     from server.robot.sim.world import WORLDS_DIR
 
     assert sum(n for _, n in RECIPE) * len(WORLDS) == 1000
-    assert set(WORLDS) == {p.stem for p in WORLDS_DIR.glob("*.toml")}
+    # the shipped model's worlds; the suite's later worlds (park-bend-left, ...) are held out of it
+    assert set(WORLDS) == {"lab", "park-straight", "park-curved", "park-gravel"}
+    assert set(WORLDS) <= {p.stem for p in WORLDS_DIR.glob("*.toml")}
     assert len({s.name for s in sessions()}) == len(WORLDS) * len(RECIPE)
 
 
