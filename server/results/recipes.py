@@ -84,9 +84,9 @@ RECIPES: list[Recipe] = [
         "learn",
         cmd(
             f"sim learn --world park-straight --terrains {TERRAINS} --cycles 30 --rounds 1 --drive semi-autonomous "
-            "--seed 5 --out results/learn-session --json"
+            "--seed 5 --confirm --out results/learn-session --json"  # --confirm: the figure even below the minimum
         ),
-        3.0,
+        7.0,
         learn_rows,
         quick_argv=cmd(
             "sim learn --world park-straight --terrains asphalt,grass --cycles 5 --seed 5 --out "
@@ -105,7 +105,7 @@ RECIPES: list[Recipe] = [
     Recipe(
         "roads",
         cmd(f"{ROADS} --workers 2 --out results/roads.jsonl --plots results/roads --json"),
-        90.0,
+        30.0,
         roads_rows,
         quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
         heavy=True,

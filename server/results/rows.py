@@ -178,6 +178,7 @@ def learn_rows(o: dict) -> list[Row]:
     validation = (
         f"; validation walk ({sum(r['cycles'] for r in walk)} cycles with turning steps) "
         f"{_f(val * 100, '.1f')} %, γ {o.get('svm_gamma')} and C {o.get('svm_c')} chosen on it"
+        + (f" (below learning.min_validation_accuracy: {o['state']})" if o.get("state") == "review" else "")
         if val is not None
         else ""
     )
