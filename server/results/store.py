@@ -14,11 +14,11 @@ import re
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+from server.atomic import write_atomically as write_atomic
 from server.results.machine import commit, load, machine, settings_hash
 from server.results.recipe import Recipe
 
@@ -70,21 +70,6 @@ def parse_pytest(stdout: str, captures: dict[str, str] | None = None) -> dict[st
         found = [float(x) for x in re.findall(pattern, stdout)]
         out[name] = sum(found) if found else None
     return out
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def run_child(argv: list[str], env: dict[str, str], grace_s: float = 30.0) -> tuple[int, str]:

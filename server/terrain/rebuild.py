@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from server.atomic import write_atomically
 from server.config.settings import Settings
 
 #: (seed, labelled cycles) of each world's sessions: 250 cycles a world.
@@ -60,21 +61,6 @@ def collect_session(session: Session, settings_dump: dict[str, Any]) -> tuple[st
             session=session.name,
         )
         return session.name, Path(path).read_bytes(), stats.to_dict()
-
-
-def write_atomically(path: Path, data: bytes) -> None:
-    """``data`` at ``path`` whole or not at all (temp file in the same folder, fsync, rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def collect_all(
