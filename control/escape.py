@@ -89,6 +89,11 @@ class BorderEscape:
     def enabled(self) -> bool:
         return self.config.escape_turn > 0
 
+    @property
+    def manoeuvring(self) -> bool:
+        """Escaping or turning back along a border (the rules on): the fusion waits for it to end."""
+        return self.enabled and self.state is not EscapeState.ROAD
+
     def moved(self, speed_m_s: float, turn_rad_s: float, dt: float) -> None:
         """Dead reckoning of one gait cycle's commanded motion (midpoint heading)."""
         if dt <= 0 or not (math.isfinite(speed_m_s) and math.isfinite(turn_rad_s)):

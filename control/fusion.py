@@ -18,7 +18,9 @@ Exactly one controller steers. The switch starts in ``visual`` and
   time vision leads it off again, until vision has steered ``forgive_cycles`` classified cycles on
   the road. A vision that takes a road-coloured verge for road keeps its high image quality, and
   without this rule the switch hands the robot back to it at the first On, to be led off again.
-  ``retrust_cycles = 0`` is the seed's hand-back.
+  ``retrust_cycles = 0`` is the seed's hand-back. With ``wait_for_realign`` (off by default:
+  measured no better, docs/fusion.md) not while touch is still escaping or turning back along the
+  border.
 
 The thresholds are the seed's, with values the seed does not give chosen here:
 
@@ -129,6 +131,11 @@ class FusionParams:
         ge=0,
         le=1000,
     )
+    wait_for_realign: bool = param(
+        False,
+        "Hand back to vision only once touch has finished turning back along the border (control/escape.py; "
+        "hexroad, measured no better: docs/fusion.md) [-]",
+    )
     forgive_cycles: int = param(
         20,
         "Classified cycles vision steers on the road after which its past excursions are forgiven [cycles] (hexroad)",
@@ -197,8 +204,9 @@ class FusionSwitch:
         )
         return fires, why
 
-    def update(self, quality: float, tactile: TerrainIndicators) -> FusionDecision:
-        """One step with the current image quality q in [0, 1] (Eq. 4.17) and terrain indicators."""
+    def update(self, quality: float, tactile: TerrainIndicators, manoeuvring: bool = False) -> FusionDecision:
+        """One step with the current image quality q in [0, 1] (Eq. 4.17) and terrain indicators;
+        ``manoeuvring``: touch is escaping or turning back along a border (``wait_for_realign``)."""
         p = self.params
         q = float(quality) if quality == quality else 0.0  # NaN (no frame) counts as 0
         q_low = q < p.quality_low
@@ -219,7 +227,8 @@ class FusionSwitch:
         else:
             on = TerrainClass(tactile.terrain) is TerrainClass.ON
             trusted = self.on_streak >= self.required
-            if q > p.quality_high and on and trusted:
+            settled = not (manoeuvring and p.wait_for_realign)
+            if q > p.quality_high and on and trusted and settled:
                 self.active = ActiveController.VISUAL
                 self.on_streak = 0
                 reason = f"image quality {q:.2f} > {p.quality_high} and terrain On"
@@ -228,5 +237,6 @@ class FusionSwitch:
                     f"tactile kept: image quality {q:.2f} (needs > {p.quality_high}), "
                     f"terrain {TerrainClass(tactile.terrain).value} (needs On)"
                     + ("" if trusted else f", {self.on_streak} of {self.required} On cycles since vision led off")
+                    + ("" if settled else ", touch still turning back along the border")
                 )
         return FusionDecision(self.active, self.active is not before, reason, q_low, t_fires)

@@ -25,8 +25,9 @@ def param(
 ) -> Any:
     """A dataclass field with ``default``, its ``description`` ("meaning [unit] (equation)") and the
     physical bounds it must keep: > gt, >= ge, < lt, <= le (None = no bound). Every parameter can be
-    set at run time (``PATCH /api/params``), so an upper bound (le or lt) is required: TypeError."""
-    if le is None and lt is None:
+    set at run time (``PATCH /api/params``), so an upper bound (le or lt) is required, except for a
+    bool: TypeError."""
+    if le is None and lt is None and not isinstance(default, bool):  # a switch has its two values
         raise TypeError(f"param {description!r}: needs an upper bound (le or lt)")
     bounds = {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}
     return dataclasses.field(default=default, metadata={"description": description, "bounds": bounds})

@@ -21,12 +21,21 @@ class PathLike(Protocol):
     def offset(self) -> float: ...
 
     @property
+    def mean_offset(self) -> float: ...
+
+    @property
     def length(self) -> float: ...
 
 
-def steering(path: PathLike, c_omega: float, c_v: float) -> tuple[float, float]:
-    """(ω [rad/s], v [m/s]) from a path (``perception.vision.path.Path``); never NaN."""
-    offset, length = float(path.offset), float(path.length)
+def steering(path: PathLike, c_omega: float, c_v: float, aim: str = "last") -> tuple[float, float]:
+    """(ω [rad/s], v [m/s]) from a path (``perception.vision.path.Path``); never NaN.
+
+    ``aim``: ``"last"`` steers on the offset of the last row with a path (Alg. 4.4 line 50),
+    ``"mean"`` on the mean offset over the path's rows (hexroad)."""
+    if aim not in ("last", "mean"):
+        raise ValueError(f"aim must be 'last' or 'mean', got {aim!r}")
+    offset = float(path.offset if aim == "last" else path.mean_offset)
+    length = float(path.length)
     if not (math.isfinite(offset) and math.isfinite(length)) or length <= 0:
         return 0.0, 0.0
     return c_omega * offset, c_v * length

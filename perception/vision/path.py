@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 
 MODES = ("road", "off_road", "left_border", "right_border")
+STARTS = ("middle", "nearest")
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,15 @@ class Path:
         return float(np.clip((half - self.center_px) / half, -1.0, 1.0)) if half > 0 else 0.0
 
     @property
+    def mean_offset(self) -> float:
+        """The mean over the path's rows of their centres' offsets (as ``offset``): the near rows carry
+        where the robot stands on the road, the far ones where the road goes."""
+        half = self.width_px / 2.0
+        if half <= 0 or not len(self.centers):
+            return 0.0
+        return float(np.clip((half - float(np.mean(self.centers))) / half, -1.0, 1.0))
+
+    @property
     def length(self) -> float:
         """Path length as a fraction [0, 1] of the searched rows."""
         return self.length_rows / self.searched_rows if self.searched_rows else 0.0
@@ -79,14 +89,36 @@ def _runs(noise: np.ndarray, eps: int) -> tuple[bytes, bytes]:
     return end.tobytes(), start.tobytes()
 
 
-def find_path(mask: np.ndarray, eps_max: int, delta_max: int, w_min: int, mode: str = "road") -> Path:
+def start_column(road: np.ndarray, w_min: int) -> int:
+    """The column the search starts from (``start = "nearest"``): the image middle if the bottom row is
+    road there, else the middle of the bottom row's road run of at least ``w_min`` pixels nearest to it
+    (the middle if there is none). Astride a border the road is beside the robot, not in front of it:
+    started from the middle, the search of Alg. 4.4 finds no path there, and the robot stops."""
+    row = road[-1]
+    w = row.size
+    if row[w // 2]:
+        return w // 2
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], row.astype(np.int8), [0]))))
+    runs = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= max(w_min, 1)]
+    if not runs:
+        return w // 2
+    a, b = min(runs, key=lambda r: min(abs(r[0] - w // 2), abs(r[1] - 1 - w // 2)))
+    return int((a + b - 1) // 2)
+
+
+def find_path(
+    mask: np.ndarray, eps_max: int, delta_max: int, w_min: int, mode: str = "road", start: str = "middle"
+) -> Path:
     """Alg. 4.4: search the path in ``mask`` from the bottom row to the middle row.
 
     eps_max: largest gap of noise pixels inside a row [px] (ε_max >= 1); delta_max: rows without a
-    path that end the search (δ_max >= 1); w_min: narrowest traversable path [px].
+    path that end the search (δ_max >= 1); w_min: narrowest traversable path [px]; start: the first
+    row's cursor, ``"middle"`` (Alg. 4.4) or ``"nearest"`` (``start_column``; road mode only).
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
     if eps_max < 1 or delta_max < 1:
         raise ValueError("eps_max and delta_max must be >= 1")
     m = np.asarray(mask)
@@ -105,7 +137,7 @@ def find_path(mask: np.ndarray, eps_max: int, delta_max: int, w_min: int, mode: 
     if mode in ("left_border", "right_border"):
         road_next, road_prev = _runs(np.ascontiguousarray(sub), eps_max)
     rows, centers, widths = [], [], []
-    center = w // 2
+    center = start_column(sub, w_min) if (start == "nearest" and mode == "road") else w // 2
     delta = 0
     length = 0
     one = b"\x01"

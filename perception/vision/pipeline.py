@@ -18,6 +18,9 @@ Intrinsic pipeline (Alg. 4.3), on an RGB uint8 (H, W, 3) frame:
      is dense (grey asphalt next to grey pavement) and changes with what else is in view. The
      seed's fixed τ had to be set by hand per scene (§5.3.2); this needs no per-scene value and
      works whichever side of τ the road falls. Step 3 is then skipped (it does not change the mask).
+     With ``memory`` the band is judged against the one the road had (perception/vision/memory.py):
+     a region in front of the robot that is not road (astride the verge) is thresholded with the
+     remembered band instead of its own.
    - ``"fixed"`` (the seed): road = equalised value <= τ (the seed's road is the dark side, Fig. 4.2e
      shows the thresholded image inverted); ``invert=True`` takes the bright side,
 5. morphological opening (erosion then dilation) with an elliptic kernel of size ``open_px``,
@@ -52,6 +55,7 @@ import numpy as np
 
 from perception.vision.image import bottom_centre, check_rgb
 from perception.vision.intrinsic import invariant_fast, invariant_lut, shadow_pair_fast, shadow_pair_weights
+from perception.vision.memory import MemoryParams, RoadMemory
 
 MASK_MODELS = ("shadow_pair", "seed")
 
@@ -74,6 +78,7 @@ class IntrinsicParams:
     roi_centre: float = 0.5  # the region's middle as a fraction of the width (0.5: centred)
     mask_model: str = "shadow_pair"  # "shadow_pair" (I and J, hexroad) or "seed" (I alone, Eq. 4.11)
     shadow_ratio: float = 5.45  # shadow_pair: log-brightness over log-chromaticity change of a shadow [-]
+    memory: MemoryParams | None = None  # roi threshold: the road's band remembered (vision/memory.py); None: per frame
 
 
 class IntrinsicDetector:
@@ -83,6 +88,7 @@ class IntrinsicDetector:
         self.params = params
         if params.mask_model not in MASK_MODELS:
             raise ValueError(f"mask_model must be one of {MASK_MODELS}, got {params.mask_model!r}")
+        self.memory = RoadMemory(params.memory) if params.memory is not None and params.threshold == "roi" else None
         self._lut = invariant_lut(params.theta_deg)
         self._pair = shadow_pair_weights(params.theta_deg, params.shadow_ratio)
         k = int(params.blur_ksize)
@@ -117,14 +123,16 @@ class IntrinsicDetector:
         """Steps 3-8 on an invariant from ``invariant``: threshold, opening, contours (Alg. 4.3)."""
         p = self.params
         if inv.ndim == 3:  # shadow_pair: a band on I and on J
-            binary = threshold_roi_pair(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
+            binary = threshold_roi_pair(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre, self.memory)
         elif p.threshold == "fixed":
             binary = threshold_fixed(equalise(inv), p.tau, p.invert)
         elif p.threshold == "roi":
-            binary = threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre)
+            binary = threshold_roi(inv, p.roi_width, p.roi_height, p.roi_outside, p.roi_centre, self.memory)
         else:
             raise ValueError(f"threshold must be 'roi' or 'fixed', got {p.threshold!r}")
         roi = bottom_centre(binary.shape, p.roi_width, p.roi_height, p.roi_centre) if p.connected_to_roi else None
+        if roi is not None and self.memory is not None and self.memory.rejected:
+            roi = (roi[0], slice(0, binary.shape[1]))  # the region is not road: the road reaches the bottom rows
         return clean(binary, self._kernel, roi)
 
 
@@ -147,30 +155,44 @@ def threshold_fixed(eq: np.ndarray, tau: float, invert: bool = False) -> np.ndar
 
 
 def threshold_roi(
-    inv: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5
+    inv: np.ndarray,
+    width_frac: float,
+    height_frac: float,
+    outside: float,
+    centre: float = 0.5,
+    memory: RoadMemory | None = None,
 ) -> np.ndarray:
     """Adaptive threshold: 1 where |I - μ_R| <= σ_R / √outside, μ_R, σ_R of the bottom-centre region.
 
     Chebyshev: P(|X - μ| >= k σ) <= 1/k², so with k = 1/√outside at least 1 - outside of the
     region's invariant is inside the band, for any distribution. A constant region (σ_R = 0) gives
-    the pixels of exactly that value.
+    the pixels of exactly that value. ``memory``: as in ``threshold_roi_pair``.
     """
     if not 0 < outside <= 1:
         raise ValueError(f"roi_outside must be in (0, 1], got {outside}")
     rows, cols = bottom_centre(inv.shape, width_frac, height_frac, centre)
     mean, std = cv2.meanStdDev(np.ascontiguousarray(inv[rows, cols]))
     mu, half = float(mean[0, 0]), float(std[0, 0]) / np.sqrt(outside)
+    if memory is not None:
+        m, hw = memory.band(np.array([mu]), np.array([float(std[0, 0])]), 1 / np.sqrt(outside))
+        mu, half = float(m[0]), float(hw[0])
     return cv2.inRange(inv, mu - half, mu + half) // 255
 
 
 def threshold_roi_pair(
-    ij: np.ndarray, width_frac: float, height_frac: float, outside: float, centre: float = 0.5
+    ij: np.ndarray,
+    width_frac: float,
+    height_frac: float,
+    outside: float,
+    centre: float = 0.5,
+    memory: RoadMemory | None = None,
 ) -> np.ndarray:
     """Road = inside the bottom-centre region's band on I *and* on J, each |x - μ| <= σ / √(outside/2).
 
     Chebyshev on each feature bounds the region's pixels outside its band by outside/2; by the
     union bound at most ``outside`` of them fall outside either (``threshold_roi`` with two
     features). ``ij``: (H, W, 3) int16 or float32, I, J and a channel that is not looked at.
+    ``memory``: the band the road had (``perception.vision.memory``) judges the region's.
     """
     if not 0 < outside <= 1:
         raise ValueError(f"roi_outside must be in (0, 1], got {outside}")
@@ -178,6 +200,8 @@ def threshold_roi_pair(
     mean, std = cv2.meanStdDev(np.ascontiguousarray(ij[rows, cols]))
     half = std.ravel()[:2] / np.sqrt(outside / 2)
     mu = mean.ravel()[:2]
+    if memory is not None:
+        mu, half = memory.band(mu, std.ravel()[:2], 1 / np.sqrt(outside / 2))
     lo = (float(mu[0] - half[0]), float(mu[1] - half[1]), -1e9)
     hi = (float(mu[0] + half[0]), float(mu[1] + half[1]), 1e9)
     return cv2.inRange(ij, lo, hi) // 255

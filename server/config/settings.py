@@ -300,6 +300,39 @@ class VisionSettings(_Section):
             "Speed gain c_v: speed for a path reaching the middle row [m/s] (Alg. 4.4 line 51, normalised length)"
         ),
     )
+    road_memory: bool = Field(
+        True,
+        description=(
+            "Adaptive threshold: remember the road's band and threshold with it when the region in front of the "
+            "robot does not look like road (hexroad, perception/vision/memory.py); False = each frame's own region "
+            "(Alg. 4.3 with the roi threshold)"
+        ),
+    )
+    memory_rate: float = Field(
+        0.01, ge=0, le=1, description="Road memory: weight of a road-like region in the memory, per frame [-]"
+    )
+    memory_gate: float = Field(
+        0.5,
+        gt=0,
+        le=100,
+        description="Road memory: a region's mean within this fraction of the remembered band's half width [-]",
+    )
+    path_start: str = Field(
+        "nearest",
+        pattern="^(middle|nearest)$",
+        description=(
+            "Path search's first cursor: the image middle (Alg. 4.4) or the bottom row's road run nearest it "
+            "(hexroad: astride a border the road is beside the robot)"
+        ),
+    )
+    aim: str = Field(
+        "last",
+        pattern="^(last|mean)$",
+        description=(
+            "Steering offset: the path centre in the last row with a path (Alg. 4.4 line 50) or the mean over "
+            "the path's rows (hexroad: the near rows say where the robot stands on the road)"
+        ),
+    )
     forward_speed: str = Field(
         "constant",
         pattern="^(constant|path)$",
@@ -618,7 +651,9 @@ class Settings(BaseSettings):
             return _validated(lambda: cls(**overrides), "environment")
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
+            data = tomllib.loads(
+                path.read_bytes().decode("utf-8")
+            )  # as the TOML source reads it: no newline translation
         except OSError as e:
             raise ConfigError(f"{path}: cannot read settings file: {e.strerror}") from None
         except UnicodeDecodeError as e:

@@ -47,7 +47,7 @@ SPEED = "bench roads --scenarios lid,false-positive --controllers visual,fused -
 SPEED_GRID = "--grid vision.forward_speed=constant,path"
 SPEED_QUICK = "bench roads --scenarios lid --controllers visual --seeds 0 --seconds 20 --workers 1 --no-plots"
 # the seed's configuration where it differs from the default's behaviour (the whole suite: next)
-ROADS_SEED = "bench roads --scenarios lid,false-positive,curve-right,dirt-border --controllers tactile,fused --seeds 0"
+ROADS_SEED = "bench roads --controllers visual,tactile,fused --seeds 0"  # the whole suite, the seed's configuration
 ROADS_QUICK = "bench roads --scenarios lid --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
 
 RECIPES: list[Recipe] = [
@@ -122,7 +122,7 @@ RECIPES: list[Recipe] = [
     ),
     Recipe(
         "roads-seed",
-        cmd(f"--config seed.toml {ROADS_SEED} --workers 1 --out results/roads-seed.jsonl --no-plots --json"),
+        cmd(f"--config seed.toml {ROADS_SEED} --workers 2 --out results/roads-seed.jsonl --no-plots --json"),
         8.0,
         seed_roads_rows,
         quick_argv=cmd(f"--config seed.toml {ROADS_QUICK} --out results/quick/roads-seed.jsonl --json"),

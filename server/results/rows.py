@@ -258,7 +258,7 @@ def roads_speed_rows(o: dict) -> list[Row]:
 
 def seed_roads_rows(o: dict) -> list[Row]:
     return roads_rows(
-        o, "four scenarios of the suite in the seed's own configuration (server/configs/seed.toml), touch and fused"
+        o, "the whole suite in the seed's own configuration (server/configs/seed.toml), all three controllers"
     )
 
 

@@ -250,7 +250,7 @@ class Loops:
     def _update_switch(self) -> None:
         if self.has_camera and self.delivered is None:
             return  # no frame yet is no bad image: q judges a camera that has delivered (§4.4.1)
-        decision = self.switch.update(self.quality, self.tactile)
+        decision = self.switch.update(self.quality, self.tactile, self.escape.manoeuvring)
         if decision.switched and self.controller == Controller.FUSED:
             self.switches += 1
             self.log(f"switch to {decision.active.value}: {decision.reason}")

@@ -20,6 +20,7 @@ from control.visual import steering
 from perception.vision.colour import AutonomousColour, colour_mask, learn_bottom_centre
 from perception.vision.image import ImageError, check_rgb
 from perception.vision.intrinsic import calibrate_theta
+from perception.vision.memory import MemoryParams
 from perception.vision.path import Path as RoadPath
 from perception.vision.path import find_path
 from perception.vision.pipeline import IntrinsicDetector, IntrinsicParams, display, equalise
@@ -152,6 +153,7 @@ class Vision:
             "connected_to_roi": s.connected_to_roi,
             "mask_model": s.mask_model,
             "shadow_ratio": s.shadow_ratio,
+            "memory": MemoryParams(rate=s.memory_rate, gate=s.memory_gate) if s.road_memory else None,
         }
         kw.update(over)
         return IntrinsicParams(**kw)
@@ -186,7 +188,12 @@ class Vision:
             over = (
                 {}
                 if centre == 0.5
-                else {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+                else {
+                    "roi_centre": centre,
+                    "roi_width": BORDER_ROI_WIDTH,
+                    "roi_outside": BORDER_ROI_OUTSIDE,
+                    "memory": None,
+                }
             )
             det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
         return det
@@ -213,7 +220,9 @@ class Vision:
 
     def path(self, mask: np.ndarray) -> RoadPath:
         s = self.s
-        return find_path(mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode)
+        return find_path(
+            mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode, s.path_start
+        )
 
     def process(self, rgb: object, method: str | None = None) -> VisionResult:
         """Frame -> mask -> path -> (ω, v), and q, for the next frame of a stream (the runtime's).
@@ -237,7 +246,7 @@ class Vision:
         else:
             mask = self.mask(img, method)
         path = self.path(mask)
-        omega, v = steering(path, self.s.c_omega_rad_s, self.s.c_v_m_s)
+        omega, v = steering(path, self.s.c_omega_rad_s, self.s.c_v_m_s, self.s.aim)
         q = self.quality_model.quality_or_zero(img)
         theta = self.theta_deg if method == "intrinsic" else None
         return VisionResult(mask, path, omega, v, q, theta, method, invariant)

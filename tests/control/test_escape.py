@@ -114,3 +114,16 @@ def test_off_after_a_short_return_keeps_the_side_of_the_border_not_the_flipped_s
     e.update("On")
     e.update("Off")
     assert e.action(0.0, 0.16) == -1.0
+
+
+def test_manoeuvring_while_escaping_or_realigning_only_with_the_rules_on():
+    from control.escape import BorderEscape, EscapeConfig
+
+    on = BorderEscape(EscapeConfig(1.0, 50.0, 10.0, 0.6, 60.0))
+    off = BorderEscape(EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0))
+    for e in (on, off):
+        assert not e.manoeuvring
+        e.after_cycle(0.04, 0.0, 2.6, "Off_left")
+    assert on.manoeuvring and not off.manoeuvring  # the seed's law has no manoeuvre to wait for
+    on.after_cycle(0.04, -0.16, 2.6, "On")  # back on the road: turning back along the border
+    assert on.manoeuvring

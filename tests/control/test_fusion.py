@@ -138,3 +138,30 @@ def test_params_validated_and_from_settings():
 
     p = Settings().fusion.params()
     assert p == FusionParams()
+
+
+def test_no_hand_back_while_touch_turns_back_along_the_border():
+    # lens covered, the robot walks into the left verge, the lens clears while touch turns back:
+    # vision waits until the manoeuvre is over (wait_for_realign), then takes over at once
+    sw, tac = FusionSwitch(FusionParams(wait_for_realign=True)), TactileController()
+    steps = [(0.8, ON, False), (0.0, ON, False), (0.0, L, True), (0.9, ON, True), (0.9, None, True), (0.9, ON, False)]
+    out = []
+    for q, t, busy in steps:
+        tac.update(t)
+        out.append(sw.update(q, tac, manoeuvring=busy).active)
+    assert out == [V, TC, TC, TC, TC, V]
+    sw2, tac2 = FusionSwitch(FusionParams(wait_for_realign=False)), TactileController()
+    for q, t in [(0.8, ON), (0.0, ON), (0.0, L)]:
+        tac2.update(t)
+        sw2.update(q, tac2, manoeuvring=True)
+    tac2.update(ON)
+    assert sw2.update(0.9, tac2, manoeuvring=True).active is V  # the seed's hand-back: at the first On
+
+
+def test_the_reason_says_touch_is_still_turning_back():
+    sw, tac = FusionSwitch(FusionParams(wait_for_realign=True)), TactileController()
+    tac.update(ON)
+    sw.update(0.0, tac)
+    tac.update(ON)
+    d = sw.update(0.9, tac, manoeuvring=True)
+    assert d.active is TC and "still turning back along the border" in d.reason

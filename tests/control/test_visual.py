@@ -14,6 +14,7 @@ from perception.vision.path import find_path
 class P:
     offset: float
     length: float
+    mean_offset: float = 0.0
 
 
 def test_gains_times_normalised_offset_and_length():
@@ -35,3 +36,10 @@ def test_from_a_real_path_search():
     assert path.center_px == pytest.approx(79.5)
     assert w == pytest.approx(0.5 * (100 - 79.5) / 100)  # left: positive, counter-clockwise
     assert v == pytest.approx(0.05)
+
+
+def test_aim_mean_steers_on_the_mean_offset():
+    assert steering(P(0.5, 1.0, mean_offset=-0.2), 0.4, 0.08, aim="mean") == pytest.approx((-0.08, 0.08))
+    assert steering(P(0.5, 1.0, mean_offset=-0.2), 0.4, 0.08, aim="last") == pytest.approx((0.2, 0.08))
+    with pytest.raises(ValueError, match="aim"):
+        steering(P(0.5, 1.0), 0.4, 0.08, aim="first")

@@ -23,18 +23,27 @@ import numpy as np
 
 from server.robot.interfaces import Camera, CameraFault, Frame
 
+#: Night: what is left of the scene's light [-], and the sensor's read noise at full gain [DN]. The
+#: road (~100 DN by day) falls to ~1 DN under noise of 2: nothing of it is left to see. (At x0.07 and
+#: noise 1.5, the illumination-invariant image still found the road, and vision alone followed a
+#: bend through the whole "darkness": docs/fusion.md.)
+DARK_GAIN, DARK_NOISE = 0.01, 2.0
+#: The sun in the lens: exposure x4 and veiling glare; anything above ~14 DN saturates.
+GLARE_GAIN, GLARE_OFFSET = 4.0, 200.0
+
 
 def apply_fault(rgb: np.ndarray, fault: str | None, rng: np.random.Generator) -> np.ndarray:
-    """The image as the fault makes it (the camera's own noise kept)."""
+    """The image as the fault makes it (the camera's own noise kept): lens covered, the noise of a
+    black frame; darkness and overexposure as above (``DARK_*``, ``GLARE_*``)."""
     if fault is None or fault == CameraFault.NO_FRAMES:
         return rgb
     img: np.ndarray = rgb.astype(np.float32)
     if fault == CameraFault.LENS_COVERED:
         img = rng.normal(4.0, 1.5, img.shape)
     elif fault == CameraFault.DARKNESS:
-        img = img * 0.07 + rng.normal(0.0, 1.5, img.shape)
+        img = img * DARK_GAIN + rng.normal(0.0, DARK_NOISE, img.shape)
     elif fault == CameraFault.OVEREXPOSURE:
-        img = img * 4.0 + 140.0
+        img = img * GLARE_GAIN + GLARE_OFFSET
     else:
         raise ValueError(f"unknown camera fault {fault!r} (known: {', '.join(CameraFault)})")
     return np.clip(img, 0, 255).astype(np.uint8)

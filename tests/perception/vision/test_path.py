@@ -85,3 +85,37 @@ def test_full_and_empty_masks_and_bad_arguments():
         find_path(np.zeros((5, 5)), 0, 3, 10)
     with pytest.raises(ValueError):
         find_path(np.zeros((5, 5)), 5, 3, 10, mode="sideways")
+
+
+def test_nearest_start_finds_a_road_beside_the_robot():
+    # astride the right border: the road is the left third of the image, the middle is verge
+    m = band(x0=0, x1=100)
+    assert not find_path(m, 5, 3, 20).found  # Alg. 4.4 from the middle: no path, the robot would stop
+    p = find_path(m, 5, 3, 20, start="nearest")
+    assert p.found and p.length_rows == 120
+    assert p.centers[0] == pytest.approx((0 + 99) / 2)  # the run 0..99 (no gap to its left: border 0)
+    assert p.offset > 0.3  # the road is to the left: turn left
+
+
+def test_nearest_start_keeps_the_middle_when_it_is_road_and_picks_the_nearer_run():
+    assert find_path(band(), 5, 3, 20, start="nearest").centers[0] == find_path(band(), 5, 3, 20).centers[0]
+    m = band(x0=0, x1=60)
+    m[:, 200:300] = 1  # two runs: 0..59 (101 px from the middle) and 200..299 (40 px from it)
+    p = find_path(m, 5, 3, 20, start="nearest")
+    assert p.centers[0] == pytest.approx((200 + 299) / 2)
+    m2 = band(x0=0, x1=60)
+    m2[:, 200:210] = 1  # the nearer run is narrower than w_min: the other one
+    assert find_path(m2, 5, 3, 20, start="nearest").centers[0] == pytest.approx((0 + 59) / 2)
+    with pytest.raises(ValueError, match="start"):
+        find_path(m, 5, 3, 20, start="left")
+
+
+def test_mean_offset_averages_the_rows():
+    # a road leaning left as it goes up: bottom rows centred at the middle, the top ones left of it
+    m = np.zeros((240, 320), np.uint8)
+    for y in range(120, 240):
+        c = 160 - (240 - y)  # 1 px left per row up
+        m[y, c - 50 : c + 50] = 1
+    p = find_path(m, 5, 3, 20)
+    assert p.offset > p.mean_offset > 0  # the last row is the furthest left, the mean half of it
+    assert p.mean_offset == pytest.approx((160 - np.mean(p.centers)) / 160)

@@ -78,3 +78,27 @@ def test_shadow_pair_keeps_the_dirt_verge_out_the_seed_takes_it_in(sun):
     )
     assert pair.mean() >= 0.9 and pair.mean() > one.mean(), (pair, one)
     assert verge > 0 and in_pair < 0.5 * in_seed, (in_pair, in_seed, verge)
+
+
+@pytest.mark.parametrize("world", ["park-curved", "park-bend-left"])
+def test_every_camera_fault_blinds_the_vision(world):
+    """A fault the fusion hands over on must leave nothing to see. Youden's J of the road mask (road
+    taken in minus verge taken in, lower half, pooled over frames), each frame on its own: high on
+    clear frames, ~0 under every fault (at the old darkness, x0.07 with noise 1.5, J stayed 0.75 and
+    vision alone followed a bend through the whole night)."""
+    s = Settings()
+    rng = np.random.default_rng(0)
+    counts: dict = {}
+    for rgb, truth in frames(world, 4):
+        h = truth.shape[0] // 2
+        road = truth[h:]
+        for fault in (None, "lens_covered", "darkness", "overexposure"):
+            img = rgb if fault is None else apply_fault(rgb, fault, rng)
+            m = Vision(s.vision, s.quality, theta_deg=SIM_THETA_DEG).mask(img)[h:] > 0
+            c = counts.setdefault(fault, np.zeros(4))
+            c += [np.count_nonzero(m & road), road.sum(), np.count_nonzero(m & ~road), (~road).sum()]
+    youden = {f: c[0] / c[1] - c[2] / max(c[3], 1) for f, c in counts.items()}
+    print(world, {str(f): round(float(j), 2) for f, j in youden.items()})
+    assert youden[None] > 0.7
+    for fault in ("lens_covered", "darkness", "overexposure"):
+        assert youden[fault] < 0.3, (fault, youden)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from toml_data import mutated, to_toml, values
 
@@ -48,6 +48,7 @@ def test_a_random_settings_document_loads_or_names_the_field(doc: dict, tmp_path
 
 @SETTINGS
 @given(data=st.binary(max_size=200))
+@example(data=b"\r")  # valid TOML as text ("\n"), not as bytes: the file was parsed one way and loaded the other
 def test_random_bytes_as_a_settings_file_are_one_config_error(data: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     path.write_bytes(data)
