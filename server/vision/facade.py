@@ -212,7 +212,10 @@ class Vision:
         stream goes through :meth:`process`, whose colour table is relearnt only every N frames."""
         method = method or self.s.method
         if method == "intrinsic":
-            return self.detector()(rgb)
+            det = self.detector()
+            if det.memory is None:
+                return det(rgb)
+            return IntrinsicDetector(det.params)(rgb)  # a memory of its own: this image says what the road is
         if method == "colour":
             table = learn_bottom_centre(rgb, self.s.colour_threshold, self.s.roi_width_frac, self.s.roi_height_frac)
             return colour_mask(rgb, table)
