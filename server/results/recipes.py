@@ -123,7 +123,7 @@ RECIPES: list[Recipe] = [
     Recipe(
         "roads-seed",
         cmd(f"--config seed.toml {ROADS_SEED} --workers 2 --out results/roads-seed.jsonl --no-plots --json"),
-        8.0,
+        40.0,
         seed_roads_rows,
         quick_argv=cmd(f"--config seed.toml {ROADS_QUICK} --out results/quick/roads-seed.jsonl --json"),
         heavy=True,
