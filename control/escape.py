@@ -22,7 +22,14 @@ Escape and realign steers on the same predictions, with two rules:
   closer than ``realign_baseline_m`` that direction is noise, and the robot turns back
   ``realign_fraction`` of the angle it turned while escaping instead (the seed's counter-action
   of Eq. 4.8, s = -s_prev on the return to On, in angle rather than weight). The realign turn is
-  at most ``realign_max_deg``.
+  at most ``realign_max_deg``;
+* **inset** — realigned along the border, the robot still walks astride it or just inside: a road
+  that curves toward that side, or a heading a few degrees off, brings it back onto the verge
+  within a few cycles. With ``inset_m > 0`` the turn back is short of the border's direction by
+  ``inset_deg`` (toward the road), the robot walks ``inset_m / sin(inset_deg)`` on that heading —
+  ``inset_m`` into the road, by dead reckoning — and then turns the ``inset_deg`` along the border.
+  Touch knows nothing of the road's width: ``inset_m`` is a fraction of the narrowest road's half
+  width (0.75 m of a 1.5 m path).
 
 Where the classification is late (the 3-cycle window), p_in lies inside the verge and p_out inside
 the road, so the estimated direction leans away from the verge: a bias to the safe side.
@@ -46,6 +53,7 @@ class EscapeState(StrEnum):
     ROAD = "road"  # on the road, nothing owed: straight on
     ESCAPE = "escape"  # a border (or Off) is felt: turning away
     REALIGN = "realign"  # back on the road: turning back along the border
+    INSET = "inset"  # realigned: walking into the road, away from the border just felt
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,8 @@ class EscapeConfig:
     realign_baseline_m: float
     realign_fraction: float
     realign_max_deg: float
+    inset_m: float = 0.0  # how far into the road to walk after realigning [m]; 0 = not at all
+    inset_deg: float = 20.0  # the heading into the road while doing so [deg]
 
 
 def wrap(angle: float) -> float:
@@ -83,6 +93,8 @@ class BorderEscape:
         self.last_classified = (0.0, 0.0)  # the pose of the previous classified cycle
         self.escaped = 0.0  # angle turned while escaping [rad]
         self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
+        self.inset_left = 0.0  # distance still to walk into the road [m] (INSET), or to come after REALIGN
+        self.inset_turn = 0.0  # the turn back along the border owed once the inset is walked [rad]
         self.last_dt = 0.0
 
     @property
@@ -111,7 +123,13 @@ class BorderEscape:
             self.owed -= turned
             if self.owed == 0 or (before > 0) != (self.owed > 0):
                 self.owed = 0.0
-                self.state = EscapeState.ROAD
+                self.state = EscapeState.INSET if self.inset_left > 0 else EscapeState.ROAD
+        elif self.state is EscapeState.INSET:
+            self.inset_left -= speed_m_s * dt
+            if self.inset_left <= 1e-9:  # walked (within rounding)
+                self.inset_left = 0.0
+                self.owed, self.inset_turn = self.inset_turn, 0.0
+                self.state = EscapeState.REALIGN if self.owed != 0 else EscapeState.ROAD
 
     def update(self, terrain: TerrainClass | str) -> None:
         """A classified cycle: the newest terrain T_1."""
@@ -131,7 +149,17 @@ class BorderEscape:
             return
         if self.state is EscapeState.ESCAPE:
             self.owed = self._realign_angle(_midpoint(before, here))
-            self.state = EscapeState.REALIGN if self.owed != 0 else EscapeState.ROAD
+            self.inset_left, self.inset_turn = 0.0, 0.0
+            c = self.config
+            if c.inset_m > 0 and c.inset_deg > 0:
+                inward = self.side * math.radians(c.inset_deg)  # the escape's direction: away from the border
+                self.owed += inward
+                self.inset_turn = -inward
+                self.inset_left = c.inset_m / math.sin(math.radians(c.inset_deg))
+            if self.owed != 0:
+                self.state = EscapeState.REALIGN
+            else:
+                self.state = EscapeState.INSET if self.inset_left > 0 else EscapeState.ROAD
 
     def _realign_angle(self, exit_point: tuple[float, float]) -> float:
         """The turn [rad] that puts the heading along the border (module docstring)."""
@@ -165,9 +193,11 @@ class BorderEscape:
         if self.state is EscapeState.REALIGN:
             cycle = full_turn_rad_s * (self.last_dt or 1.0)  # the angle of one cycle at the full rate
             return max(-1.0, min(1.0, self.owed / cycle)) if cycle > 0 else 0.0
-        return 0.0  # on the road nothing is owed: the history's old border samples must not turn it away
+        # inset: straight into the road; on the road nothing is owed (old border samples must not turn it away)
+        return 0.0
 
     def clear(self) -> None:
         """Vision steers: nothing is owed any more (the pose and a running escape are kept)."""
-        if self.state is EscapeState.REALIGN:
+        if self.state in (EscapeState.REALIGN, EscapeState.INSET):
             self.state, self.owed = EscapeState.ROAD, 0.0
+            self.inset_left = self.inset_turn = 0.0

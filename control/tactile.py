@@ -106,6 +106,18 @@ class TactileParams:
     realign_max_deg: float = param(
         60.0, "Largest turn back along the border after an escape [deg] (control/escape.py)", ge=0, le=180
     )
+    inset_m: float = param(
+        0.4,
+        "After turning back along a border, walk this far into the road (dead reckoning) before following it; "
+        "0 = stay where the road was felt again [m] (control/escape.py)",
+        ge=0,
+        le=2,
+    )
+    inset_deg: float = param(
+        20.0, "Heading into the road while walking the inset, from the border's direction [deg] (control/escape.py)",
+        gt=0,
+        le=60,
+    )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
@@ -121,7 +133,13 @@ class TactileParams:
     def escape(self) -> EscapeConfig:
         """The escape-and-realign rule's constants (control/escape.py)."""
         return EscapeConfig(
-            self.escape_turn, self.escape_max_deg, self.realign_baseline_m, self.realign_fraction, self.realign_max_deg
+            self.escape_turn,
+            self.escape_max_deg,
+            self.realign_baseline_m,
+            self.realign_fraction,
+            self.realign_max_deg,
+            self.inset_m,
+            self.inset_deg,
         )
 
 

@@ -93,7 +93,7 @@ def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
 
 def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
     assert TactileParams().escape().escape_turn == 1.0
-    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0)
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.4, 20.0)
 
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
@@ -127,3 +127,45 @@ def test_manoeuvring_while_escaping_or_realigning_only_with_the_rules_on():
     assert on.manoeuvring and not off.manoeuvring  # the seed's law has no manoeuvre to wait for
     on.after_cycle(0.04, -0.16, 2.6, "On")  # back on the road: turning back along the border
     assert on.manoeuvring
+
+
+def test_the_inset_walks_into_the_road_then_turns_along_the_border() -> None:
+    # Off_left: escape clockwise by 0.4 rad; back On after 5 cm (short): turn back half of it,
+    # +0.2 rad, less the inset heading of 30° toward the road (clockwise): -0.3236 rad owed. Then
+    # 0.1 m / sin 30° = 0.2 m straight on, then the 30° back along the border.
+    e = BorderEscape(EscapeConfig(1.0, 180.0, 0.15, 0.5, 60.0, inset_m=0.1, inset_deg=30.0))
+    e.update("Off_left")
+    e.moved(0.05, -0.4, 1.0)
+    e.update("On")
+    assert e.state is EscapeState.REALIGN
+    assert e.owed == pytest.approx(0.2 - math.pi / 6)
+    e.moved(0.05, e.owed, 1.0)
+    assert e.state is EscapeState.INSET and e.inset_left == pytest.approx(0.2)
+    assert e.action(0.3, 0.16) == 0.0 and e.manoeuvring  # straight into the road
+    e.moved(0.1, 0.0, 1.0)
+    assert e.state is EscapeState.INSET and e.inset_left == pytest.approx(0.1)
+    e.moved(0.1, 0.0, 1.0)
+    assert e.state is EscapeState.REALIGN and e.owed == pytest.approx(math.pi / 6)
+    assert e.action(0.0, 1.0) == pytest.approx(math.pi / 6)
+    e.moved(0.1, math.pi / 6, 1.0)
+    assert e.state is EscapeState.ROAD
+    assert e.heading == pytest.approx(-0.2)  # the escape's -0.4 less half of it turned back: along the border
+
+
+def test_a_border_felt_during_the_inset_starts_a_new_escape_and_vision_clears_the_inset() -> None:
+    cfg = EscapeConfig(1.0, 180.0, 0.15, 0.5, 60.0, inset_m=0.3, inset_deg=20.0)
+    e = BorderEscape(cfg)
+    e.update("Off_right")
+    e.moved(0.05, 0.4, 1.0)
+    e.update("On")
+    e.moved(0.05, e.owed, 1.0)
+    assert e.state is EscapeState.INSET
+    e.update("Off_left")  # the other border: the road is narrower than the inset
+    assert e.state is EscapeState.ESCAPE and e.action(0.0, 0.16) == -1.0
+    e2 = BorderEscape(cfg)
+    e2.update("Off_right")
+    e2.moved(0.05, 0.4, 1.0)
+    e2.update("On")
+    e2.moved(0.05, e2.owed, 1.0)
+    e2.clear()  # vision steers: nothing owed, no inset
+    assert (e2.state, e2.inset_left, e2.inset_turn) == (EscapeState.ROAD, 0.0, 0.0)
