@@ -107,13 +107,21 @@ def start_column(road: np.ndarray, w_min: int) -> int:
 
 
 def find_path(
-    mask: np.ndarray, eps_max: int, delta_max: int, w_min: int, mode: str = "road", start: str = "middle"
+    mask: np.ndarray,
+    eps_max: int,
+    delta_max: int,
+    w_min: int,
+    mode: str = "road",
+    start: str = "middle",
+    top: float = 0.5,
 ) -> Path:
-    """Alg. 4.4: search the path in ``mask`` from the bottom row to the middle row.
+    """Alg. 4.4: search the path in ``mask`` from the bottom row to the middle row (``top`` = 0.5).
 
     eps_max: largest gap of noise pixels inside a row [px] (ε_max >= 1); delta_max: rows without a
     path that end the search (δ_max >= 1); w_min: narrowest traversable path [px]; start: the first
-    row's cursor, ``"middle"`` (Alg. 4.4) or ``"nearest"`` (``start_column``; road mode only).
+    row's cursor, ``"middle"`` (Alg. 4.4) or ``"nearest"`` (``start_column``; road mode only);
+    top: the last row searched, a fraction of the height from the top (0.5: the middle row; less
+    looks further ahead, toward the horizon).
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -121,12 +129,14 @@ def find_path(
         raise ValueError(f"start must be one of {STARTS}, got {start!r}")
     if eps_max < 1 or delta_max < 1:
         raise ValueError("eps_max and delta_max must be >= 1")
+    if not 0 <= top < 1:
+        raise ValueError(f"top must be in [0, 1), got {top}")
     m = np.asarray(mask)
     if m.ndim != 2 or m.size == 0:
         raise ValueError(f"mask must be a non-empty (H, W) array, got shape {m.shape}")
     h, w = m.shape
     road = (m != 0).astype(np.uint8)
-    y_end = h // 2  # rows h-1 .. h//2 (Alg. 4.4: "from the bottom to the half")
+    y_end = h // 2 if top == 0.5 else min(int(h * top), h - 1)  # rows h-1 .. h//2 (Alg. 4.4: "to the half")
     sub = road[y_end:]
     searched = sub.shape[0]
     if mode == "off_road":

@@ -325,6 +325,15 @@ class VisionSettings(_Section):
             "(hexroad: astride a border the road is beside the robot)"
         ),
     )
+    search_top: float = Field(
+        0.5,
+        ge=0.05,
+        le=0.95,
+        description=(
+            "Path search's last row as a fraction of the image height from the top: 0.5 = the middle row (Alg. "
+            "4.4); less looks further ahead [-]"
+        ),
+    )
     aim: str = Field(
         "last",
         pattern="^(last|mean)$",

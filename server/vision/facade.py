@@ -224,7 +224,13 @@ class Vision:
     def path(self, mask: np.ndarray) -> RoadPath:
         s = self.s
         return find_path(
-            mask, s.eps_max_px, s.delta_max_rows, s.w_min_px, self.search_mode or s.search_mode, s.path_start
+            mask,
+            s.eps_max_px,
+            s.delta_max_rows,
+            s.w_min_px,
+            self.search_mode or s.search_mode,
+            s.path_start,
+            s.search_top,
         )
 
     def process(self, rgb: object, method: str | None = None) -> VisionResult:

@@ -119,3 +119,19 @@ def test_mean_offset_averages_the_rows():
     p = find_path(m, 5, 3, 20)
     assert p.offset > p.mean_offset > 0  # the last row is the furthest left, the mean half of it
     assert p.mean_offset == pytest.approx((160 - np.mean(p.centers)) / 160)
+
+
+def test_search_top_looks_further_ahead_toward_the_horizon():
+    # 100 x 100: the bottom 50 rows road from edge to edge, rows 30-49 road at x 0..59 only (the road
+    # turns left beyond the middle row). Alg. 4.4 (top 0.5) stops at row 50: the centre 49.5, no
+    # turn; searching to row 30 (top 0.3) ends on the far rows' run 0..59: centre 29.5.
+    m = np.zeros((100, 100), np.uint8)
+    m[50:, :] = 1
+    m[30:50, :60] = 1
+    seed = find_path(m, 3, 3, 5)
+    assert (seed.searched_rows, seed.length_rows, seed.center_px) == (50, 50, 49.5)
+    ahead = find_path(m, 3, 3, 5, top=0.3)
+    assert (ahead.searched_rows, ahead.length_rows, ahead.center_px) == (70, 70, 29.5)
+    assert ahead.offset == pytest.approx((50 - 29.5) / 50)
+    with pytest.raises(ValueError, match="top"):
+        find_path(m, 3, 3, 5, top=1.0)
