@@ -66,7 +66,7 @@ class EscapeConfig:
     realign_fraction: float
     realign_max_deg: float
     inset_m: float = 0.0  # how far into the road to walk after realigning [m]; 0 = not at all
-    inset_deg: float = 20.0  # the heading into the road while doing so [deg]
+    inset_deg: float = 30.0  # the heading into the road while doing so [deg]
 
 
 def wrap(angle: float) -> float:

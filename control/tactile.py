@@ -114,7 +114,7 @@ class TactileParams:
         le=2,
     )
     inset_deg: float = param(
-        20.0,
+        30.0,
         "Heading into the road while walking the inset, from the border's direction [deg] (control/escape.py)",
         gt=0,
         le=60,
