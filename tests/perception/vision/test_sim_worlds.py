@@ -102,3 +102,34 @@ def test_every_camera_fault_blinds_the_vision(world):
     assert youden[None] > 0.7
     for fault in ("lens_covered", "darkness", "overexposure"):
         assert youden[fault] < 0.3, (fault, youden)
+
+
+def test_looking_further_ahead_turns_a_robot_heading_across_the_road_back_along_it():
+    """vision.search_top: the darkness run's hand-back pose (park-bend-right, astride the left verge,
+    heading 46° across the road to the right). The bottom half of the image is all road, so Alg.
+    4.4's search to the middle row steers ~0; searched to 0.4 of the height the far verge is in the
+    rows and vision turns left, back along the road (docs/vision.md)."""
+    from server.robot.sim.camera import SimCamera
+    from server.robot.sim.simulator import SimRobot
+    from server.robot.sim.world import load_world
+
+    robot = SimRobot(load_world("park-bend-right"))
+    robot.place(6.154, -0.7227, -80.56)
+    try:
+        cam = SimCamera(robot.model, robot.options.camera_width, robot.options.camera_height, 0)
+    except RuntimeError as e:
+        pytest.skip(f"no MuJoCo rendering: {e}")
+    try:
+        frame = cam.render(robot.data.qpos.copy(), 0.0)
+    finally:
+        cam.close()
+    assert frame is not None
+    omega = {}
+    for top in (0.5, 0.4):
+        s = Settings()
+        s.vision.search_top = top
+        vis = Vision(s.vision, s.quality, theta_deg=SIM_THETA_DEG)
+        omega[top] = vis.process(frame.rgb).omega
+    print(omega)
+    assert abs(omega[0.5]) < 0.03
+    assert omega[0.4] > 0.1
