@@ -137,18 +137,18 @@ def test_the_inset_walks_into_the_road_then_turns_along_the_border() -> None:
     e.update("Off_left")
     e.moved(0.05, -0.4, 1.0)
     e.update("On")
-    assert e.state is EscapeState.REALIGN
+    assert e.state in (EscapeState.REALIGN,)
     assert e.owed == pytest.approx(0.2 - math.pi / 6)
     e.moved(0.05, e.owed, 1.0)
-    assert e.state is EscapeState.INSET and e.inset_left == pytest.approx(0.2)
+    assert e.state in (EscapeState.INSET,) and e.inset_left == pytest.approx(0.2)
     assert e.action(0.3, 0.16) == 0.0 and e.manoeuvring  # straight into the road
     e.moved(0.1, 0.0, 1.0)
-    assert e.state is EscapeState.INSET and e.inset_left == pytest.approx(0.1)
+    assert e.state in (EscapeState.INSET,) and e.inset_left == pytest.approx(0.1)
     e.moved(0.1, 0.0, 1.0)
-    assert e.state is EscapeState.REALIGN and e.owed == pytest.approx(math.pi / 6)
+    assert e.state in (EscapeState.REALIGN,) and e.owed == pytest.approx(math.pi / 6)
     assert e.action(0.0, 1.0) == pytest.approx(math.pi / 6)
     e.moved(0.1, math.pi / 6, 1.0)
-    assert e.state is EscapeState.ROAD
+    assert e.state in (EscapeState.ROAD,)
     assert e.heading == pytest.approx(-0.2)  # the escape's -0.4 less half of it turned back: along the border
 
 
@@ -159,9 +159,9 @@ def test_a_border_felt_during_the_inset_starts_a_new_escape_and_vision_clears_th
     e.moved(0.05, 0.4, 1.0)
     e.update("On")
     e.moved(0.05, e.owed, 1.0)
-    assert e.state is EscapeState.INSET
+    assert e.state in (EscapeState.INSET,)
     e.update("Off_left")  # the other border: the road is narrower than the inset
-    assert e.state is EscapeState.ESCAPE and e.action(0.0, 0.16) == -1.0
+    assert e.state in (EscapeState.ESCAPE,) and e.action(0.0, 0.16) == -1.0
     e2 = BorderEscape(cfg)
     e2.update("Off_right")
     e2.moved(0.05, 0.4, 1.0)
