@@ -123,13 +123,23 @@ class BorderEscape:
             self.owed -= turned
             if self.owed == 0 or (before > 0) != (self.owed > 0):
                 self.owed = 0.0
-                self.state = EscapeState.INSET if self.inset_left > 0 else EscapeState.ROAD
+                self._next()
         elif self.state is EscapeState.INSET:
             self.inset_left -= speed_m_s * dt
             if self.inset_left <= 1e-9:  # walked (within rounding)
                 self.inset_left = 0.0
-                self.owed, self.inset_turn = self.inset_turn, 0.0
-                self.state = EscapeState.REALIGN if self.owed != 0 else EscapeState.ROAD
+                self._next()
+
+    def _next(self) -> None:
+        """After the escape or a finished leg: the turn owed, then the inset's walk, then its turn back."""
+        if self.owed == 0 and self.inset_left <= 0 and self.inset_turn != 0:
+            self.owed, self.inset_turn = self.inset_turn, 0.0
+        if self.owed != 0:
+            self.state = EscapeState.REALIGN
+        elif self.inset_left > 0:
+            self.state = EscapeState.INSET
+        else:
+            self.state = EscapeState.ROAD
 
     def update(self, terrain: TerrainClass | str) -> None:
         """A classified cycle: the newest terrain T_1."""
@@ -156,10 +166,7 @@ class BorderEscape:
                 self.owed += inward
                 self.inset_turn = -inward
                 self.inset_left = c.inset_m / math.sin(math.radians(c.inset_deg))
-            if self.owed != 0:
-                self.state = EscapeState.REALIGN
-            else:
-                self.state = EscapeState.INSET if self.inset_left > 0 else EscapeState.ROAD
+            self._next()
 
     def _realign_angle(self, exit_point: tuple[float, float]) -> float:
         """The turn [rad] that puts the heading along the border (module docstring)."""

@@ -135,9 +135,8 @@ def find_path(
     if m.ndim != 2 or m.size == 0:
         raise ValueError(f"mask must be a non-empty (H, W) array, got shape {m.shape}")
     h, w = m.shape
-    road = (m != 0).astype(np.uint8)
-    y_end = h // 2 if top == 0.5 else min(int(h * top), h - 1)  # rows h-1 .. h//2 (Alg. 4.4: "to the half")
-    sub = road[y_end:]
+    y_end = min(int(h * top), h - 1)  # rows h-1 .. y_end; top 0.5: h//2 (Alg. 4.4: "from the bottom to the half")
+    sub = (m[y_end:] != 0).astype(np.uint8)  # the searched rows only
     searched = sub.shape[0]
     if mode == "off_road":
         sub = 1 - sub
