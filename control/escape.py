@@ -29,7 +29,14 @@ Escape and realign steers on the same predictions, with two rules:
   ``inset_deg`` (toward the road), the robot walks ``inset_m / sin(inset_deg)`` on that heading —
   ``inset_m`` into the road, by dead reckoning — and then turns the ``inset_deg`` along the border.
   Touch knows nothing of the road's width: ``inset_m`` is a fraction of the narrowest road's half
-  width (0.75 m of a 1.5 m path).
+  width (0.75 m of a 1.5 m path);
+* **wrong side** — the side of the first border predictions can be wrong (a verge that feels like
+  the other one, or Off before any side was felt: +1). An escape turned the wrong way walks deeper
+  into the verge, where every foot is off and T_1 is Off. With ``wrong_side_cycles > 0``, once the
+  escape has turned its full ``escape_max_deg`` and then T_1 is Off for that many classified cycles
+  in a row, the side is reversed (once an escape): the robot turns back through the heading the
+  border was felt at, to ``escape_max_deg`` on the other side of it. An escape turned the right
+  way but short of a steep approach stays astride the verge, feeling a border side, not Off.
 
 Where the classification is late (the 3-cycle window), p_in lies inside the verge and p_out inside
 the road, so the estimated direction leans away from the verge: a bias to the safe side.
@@ -67,6 +74,7 @@ class EscapeConfig:
     realign_max_deg: float
     inset_m: float = 0.0  # how far into the road to walk after realigning [m]; 0 = not at all
     inset_deg: float = 30.0  # the heading into the road while doing so [deg]
+    wrong_side_cycles: int = 0  # Off cycles after the full escape turn that reverse its side; 0 = never
 
 
 def wrap(angle: float) -> float:
@@ -92,6 +100,8 @@ class BorderEscape:
         self.entry: tuple[float, float] | None = None
         self.last_classified = (0.0, 0.0)  # the pose of the previous classified cycle
         self.escaped = 0.0  # angle turned while escaping [rad]
+        self.deep = 0  # classified Off cycles in a row since the escape turned its full angle
+        self.reversed = False  # the escape's side was reversed (wrong side; once an escape)
         self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
         self.inset_left = 0.0  # distance still to walk into the road [m] (INSET), or to come after REALIGN
         self.inset_turn = 0.0  # the turn back along the border owed once the inset is walked [rad]
@@ -151,9 +161,14 @@ class BorderEscape:
                 self.state = EscapeState.ESCAPE
                 self.entry = _midpoint(before, here)
                 self.escaped = 0.0
-            if t is TerrainClass.OFF_LEFT:
+                self.deep, self.reversed = 0, False
+            self.deep = self.deep + 1 if t is TerrainClass.OFF and self._turned_away() else 0
+            n = self.config.wrong_side_cycles
+            if n > 0 and self.deep >= n and not self.reversed:
+                self.side, self.reversed = -self.side, True  # the side felt was wrong: trust no side felt since
+            elif not self.reversed and t is TerrainClass.OFF_LEFT:
                 self.side = -1
-            elif t is TerrainClass.OFF_RIGHT:
+            elif not self.reversed and t is TerrainClass.OFF_RIGHT:
                 self.side = 1
             # Off: the side of the last border felt (before any: +1, Eq. 4.8's initial sign)
             return
@@ -167,6 +182,13 @@ class BorderEscape:
                 self.inset_turn = -inward
                 self.inset_left = c.inset_m / math.sin(math.radians(c.inset_deg))
             self._next()
+
+    def _room(self) -> float:
+        """The angle [rad] the escape may still turn toward its side (its limit is from the entry heading)."""
+        return math.radians(self.config.escape_max_deg) - self.side * self.escaped
+
+    def _turned_away(self) -> bool:
+        return self._room() <= 1e-6
 
     def _realign_angle(self, exit_point: tuple[float, float]) -> float:
         """The turn [rad] that puts the heading along the border (module docstring)."""
@@ -191,7 +213,7 @@ class BorderEscape:
         if not self.enabled:
             return seed_action
         if self.state is EscapeState.ESCAPE:
-            room = math.radians(self.config.escape_max_deg) - abs(self.escaped)
+            room = self._room()
             if room <= 0:
                 return 0.0  # turned away far enough: walk out straight
             cycle = full_turn_rad_s * (self.last_dt or 1.0)

@@ -119,6 +119,13 @@ class TactileParams:
         gt=0,
         le=60,
     )
+    wrong_side_cycles: int = param(
+        3,
+        "After an escape has turned its full escape_max_deg, this many classified Off cycles in a row reverse its "
+        "side (it turned into the verge); 0 = never [cycles] (control/escape.py)",
+        ge=0,
+        le=20,
+    )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
@@ -141,6 +148,7 @@ class TactileParams:
             self.realign_max_deg,
             self.inset_m,
             self.inset_deg,
+            self.wrong_side_cycles,
         )
 
 

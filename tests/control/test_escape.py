@@ -93,7 +93,7 @@ def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
 
 def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
     assert TactileParams().escape().escape_turn == 1.0
-    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.4, 30.0)
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.4, 30.0, 3)
 
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
@@ -169,3 +169,54 @@ def test_a_border_felt_during_the_inset_starts_a_new_escape_and_vision_clears_th
     e2.moved(0.05, e2.owed, 1.0)
     e2.clear()  # vision steers: nothing owed, no inset
     assert (e2.state, e2.inset_left, e2.inset_turn) == (EscapeState.ROAD, 0.0, 0.0)
+
+
+def _turned_fully_the_wrong_way(n: int) -> BorderEscape:
+    # Off_right (the verge is on the left, felt as the right): counter-clockwise by its full 50°
+    e = BorderEscape(EscapeConfig(1.0, 50.0, 10.0, 0.5, 60.0, wrong_side_cycles=n))
+    e.update("Off_right")
+    e.moved(0.1, math.radians(50), 1.0)
+    return e
+
+
+def test_off_after_the_full_escape_turn_reverses_its_side_once() -> None:
+    e = _turned_fully_the_wrong_way(3)
+    assert e.action(0.0, math.radians(30)) == 0.0  # turned its full angle: straight on
+    e.update("Off")
+    e.update("Off")
+    assert e.action(0.0, math.radians(30)) == 0.0 and e.side == 1
+    e.update("Off")  # the third Off in a row: deeper into the verge, the wrong way
+    assert e.side == -1 and e.reversed
+    # back through the entry heading to 50° on the other side: 100° of room, clockwise
+    assert e._room() == pytest.approx(math.radians(100))
+    assert e.action(0.0, math.radians(30)) == -1.0
+    e.update("Off_right")  # the side that was wrong is not trusted again this escape
+    assert e.side == -1
+    for _ in range(4):
+        e.moved(0.1, -math.radians(25), 1.0)
+    assert e.heading == pytest.approx(math.radians(-50)) and e.action(0.0, math.radians(30)) == 0.0
+    for _ in range(5):
+        e.update("Off")
+    assert e.side == -1  # once an escape
+    e.update("On")  # back: half the net escape (-50°) turned back, counter-clockwise
+    assert e.owed == pytest.approx(math.radians(25))
+
+
+def test_off_before_the_full_turn_or_broken_by_a_border_does_not_reverse() -> None:
+    e = BorderEscape(EscapeConfig(1.0, 50.0, 10.0, 0.5, 60.0, wrong_side_cycles=2))
+    e.update("Off_right")
+    e.moved(0.1, math.radians(30), 1.0)  # 20° short of the full turn
+    e.update("Off")
+    e.update("Off")
+    assert e.side == 1
+    e.moved(0.1, math.radians(20), 1.0)
+    e.update("Off")
+    e.update("Off_right")  # astride the verge again: the count starts over
+    e.update("Off")
+    assert e.side == 1 and not e.reversed
+    e.update("Off")
+    assert e.side == -1
+    never = _turned_fully_the_wrong_way(0)
+    for _ in range(10):
+        never.update("Off")
+    assert never.side == 1  # 0 = the rule off
