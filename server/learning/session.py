@@ -299,17 +299,24 @@ class LearningSession:
 
 def world_terrains(world: Any) -> dict[str, str]:
     """What a simulated world offers to learn, in walking order: sub-terrain (Table 5.1 naming) ->
-    the ``terrain_collect`` station where it is walked (road, verges, both borders)."""
+    the first ``terrain_collect`` station where it is walked (road, verges, both borders)."""
+    return {t: stations[0] for t, stations in _stations(world).items()}
+
+
+def _stations(world: Any) -> dict[str, tuple[str, ...]]:
     road, left, right = world.spec.road.terrain, world.spec.verge.left, world.spec.verge.right
-    table = {road: "road", left: "left", f"{left}-{road}": "left_off", f"{road}-{right}": "right_off"}
-    table.setdefault(right, "right")
-    order = [road, left, right, f"{left}-{road}", f"{road}-{right}"]
-    return {t: table[t] for t in dict.fromkeys(order)}
+    table: dict[str, list[str]] = {}
+    for terrain, station in ((road, "road"), (left, "left"), (right, "right")):
+        table.setdefault(terrain, []).append(station)
+    table.setdefault(f"{left}-{road}", []).append("left_off")
+    table.setdefault(f"{road}-{right}", []).append("right_off")
+    return {t: tuple(v) for t, v in table.items()}
 
 
-def station_for(world: Any, label: str) -> str:
-    """The terrain_collect station on which a simulated world offers ``label`` (ValueError if none)."""
-    table = world_terrains(world)
+def stations_for(world: Any, label: str) -> tuple[str, ...]:
+    """The terrain_collect stations on which a simulated world offers ``label`` (both verges when
+    they are the same terrain; LearningError if none)."""
+    table = _stations(world)
     if label not in table:
         offered = ", ".join(sorted(table))
         raise LearningError(f"place: {label!r} is not walked in world {world.name} (it offers {offered})")
@@ -317,10 +324,13 @@ def station_for(world: Any, label: str) -> str:
 
 
 def pose_for(world: Any, label: str, cycles: int, rng: np.random.Generator) -> tuple[float, float, float]:
-    """A pose (x, y, heading_deg) in a simulated world from which ``cycles`` straight cycles walk on ``label``."""
+    """A pose (x, y, heading_deg) in a simulated world from which ``cycles`` straight cycles walk on
+    ``label``: at a station drawn from those that offer it (either verge when both are ``label``)."""
     from server.terrain.stations import draw_station, station_pose
 
-    st = draw_station(world, station_for(world, label), rng, walk_m=0.12 * cycles + 0.3)
+    stations = stations_for(world, label)
+    name = stations[int(rng.integers(len(stations)))] if len(stations) > 1 else stations[0]
+    st = draw_station(world, name, rng, walk_m=0.12 * cycles + 0.3)
     return station_pose(world, st)
 
 
@@ -334,6 +344,6 @@ __all__ = [
     "LearningState",
     "default_out_dir",
     "pose_for",
-    "station_for",
+    "stations_for",
     "world_terrains",
 ]

@@ -326,3 +326,35 @@ def test_sim_learn_refuses_a_repeat_fraction_outside_0_1(tmp_path, capsys):
     assert main(args) == 2
     assert "repeat_below: must be in (0, 1], got 1.5" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()  # refused before the simulator starts
+
+
+def test_a_verge_offered_on_both_sides_is_walked_on_either():
+    """park-curved has grass on both verges: the wizard's placements draw either (a model taught on
+    one verge's cycles alone recalled 71 % of the other's, docs/learning.md); the borders and a world
+    with two different verges keep one station each."""
+    from control.learning import LearningError
+    from server.learning.session import pose_for, stations_for, world_terrains
+    from server.robot.sim.world import load_world
+
+    curved = load_world("park-curved")
+    assert stations_for(curved, "grass") == ("left", "right")
+    assert stations_for(curved, "grass-asphalt") == ("left_off",)
+    assert world_terrains(curved) == {
+        "asphalt": "road",
+        "grass": "left",
+        "grass-asphalt": "left_off",
+        "asphalt-grass": "right_off",
+    }
+    assert stations_for(load_world("park-straight"), "grass") == ("left",)
+    with pytest.raises(LearningError, match="'gravel' is not walked in world park-curved"):
+        stations_for(curved, "gravel")
+    rng = np.random.default_rng(3)
+    sides = []
+    for _ in range(20):
+        x, y, _h = pose_for(curved, "grass", 30, rng)
+        # left of the centre line's nearest point: the sign of the cross product with its direction
+        d = np.hypot(curved.polyline[:, 0] - x, curved.polyline[:, 1] - y)
+        k = int(np.argmin(d[:-1]))
+        (x0, y0), (x1, y1) = curved.polyline[k], curved.polyline[k + 1]
+        sides.append(np.sign((x1 - x0) * (y - y0) - (y1 - y0) * (x - x0)))
+    assert 5 <= sides.count(1.0) <= 15 and sides.count(1.0) + sides.count(-1.0) == 20
