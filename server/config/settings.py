@@ -325,6 +325,13 @@ class VisionSettings(_Section):
             "(hexroad: astride a border the road is beside the robot)"
         ),
     )
+    border_memory: bool = Field(
+        True,
+        description=(
+            "The learning wizard's border modes judge their road-side region against the road memory (a region "
+            "of verge is thresholded with the remembered road); false: each frame's region alone (Alg. 4.3)"
+        ),
+    )
     search_top: float = Field(
         0.5,
         ge=0.05,

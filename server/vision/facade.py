@@ -125,6 +125,7 @@ class Vision:
         self.quality_model = replace(load_quality_model(quality.model_file), stride=quality.stride_px)
         self.theta_deg = theta_deg if theta_deg is not None else vision.theta_deg
         self._detector: IntrinsicDetector | None = None
+        self._road_detector: IntrinsicDetector | None = None  # the centred region's, with the road memory
         self._colour: AutonomousColour | None = None
         #: path-search mode and reference-region centre while the learning wizard walks a terrain
         self.search_mode: str | None = None
@@ -134,7 +135,7 @@ class Vision:
     def calibrate(self, images: Sequence[np.ndarray]) -> float:
         """θ by minimum entropy over ``images`` (Alg. 4.2); kept for the following frames."""
         self.theta_deg, _ = calibrate_theta(list(images))
-        self._detector = None
+        self._detector = self._road_detector = None
         return self.theta_deg
 
     def intrinsic_params(self, **over) -> IntrinsicParams:
@@ -180,22 +181,26 @@ class Vision:
         self.roi_centre = centre  # detector() rebuilds when its region is not this one
 
     def detector(self) -> IntrinsicDetector:
+        """The intrinsic detector for the reference region set by :meth:`walk_on`. The border modes'
+        narrow region on the road side shares the road detector's memory (``vision.border_memory``):
+        a robot drifted onto the verge samples verge there, and the remembered road says so."""
         if self.theta_deg is None:
             raise ValueError("vision: θ is not set; give --theta DEG or calibrate (--theta auto)")
         centre = self.roi_centre  # set by walk_on from the gait loop, read here in the vision thread
         det = self._detector
         if det is None or det.params.roi_centre != centre:
-            over = (
-                {}
-                if centre == 0.5
-                else {
-                    "roi_centre": centre,
-                    "roi_width": BORDER_ROI_WIDTH,
-                    "roi_outside": BORDER_ROI_OUTSIDE,
-                    "memory": None,
-                }
-            )
-            det = self._detector = IntrinsicDetector(self.intrinsic_params(**over))
+            if centre == 0.5:
+                det = self._road_detector or IntrinsicDetector(self.intrinsic_params())
+                self._road_detector = det
+            else:
+                over = {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
+                road = self._road_detector
+                shared = self.s.border_memory and road is not None and road.memory is not None
+                det = IntrinsicDetector(self.intrinsic_params(**over, **({} if shared else {"memory": None})))
+                if shared:
+                    assert road is not None
+                    det.memory = road.memory
+            self._detector = det
         return det
 
     def colour(self) -> AutonomousColour:

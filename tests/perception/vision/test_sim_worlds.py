@@ -133,3 +133,47 @@ def test_looking_further_ahead_turns_a_robot_heading_across_the_road_back_along_
     print(omega)
     assert abs(omega[0.5]) < 0.03
     assert omega[0.4] > 0.1
+
+
+def test_the_left_border_mode_does_not_take_the_verge_for_the_road_with_the_road_memory():
+    """vision.border_memory: the learning wizard's left-border following on park-curved, drifted
+    onto the grass (0.1 m beyond the border, heading 15° into the verge, in a tree's shade). The
+    border modes' region on the road side is then grass: on its own it makes the grass the road,
+    the search from the left edge finds the image edge as the border and turns the robot hard
+    left, further onto the grass (the session's validation walk: 1-2 of 10 cycles on the border,
+    docs/learning.md). Judged against the road remembered on the road the mask is the road and the
+    robot is not turned into the verge."""
+    from server.robot.sim.camera import SimCamera
+    from server.robot.sim.simulator import SimRobot
+    from server.robot.sim.world import load_world
+    from server.terrain.stations import Station, station_pose
+
+    world = load_world("park-curved")
+    robot = SimRobot(world)
+    try:
+        cam = SimCamera(robot.model, robot.options.camera_width, robot.options.camera_height, 0)
+    except RuntimeError as e:
+        pytest.skip(f"no MuJoCo rendering: {e}")
+    shots = []
+    try:
+        for st in (Station("road", 9.0, 0.0, 0.0), Station("left_off", 9.0, 1.1, 15.0)):
+            robot.place(*station_pose(world, st))
+            shot = cam.render(robot.data.qpos.copy(), 0.0)
+            assert shot is not None
+            shots.append(shot.rgb)
+    finally:
+        cam.close()
+    road, drifted = shots
+    result = {}
+    for memory in (True, False):
+        s = Settings()
+        s.vision.border_memory = memory
+        vis = Vision(s.vision, s.quality, theta_deg=SIM_THETA_DEG)
+        for _ in range(3):
+            vis.process(road)  # following the road: the memory learns it
+        vis.walk_on("left_border")
+        r = vis.process(drifted)
+        result[memory] = (r.omega, float(np.mean(r.mask > 0)))
+    print(result)
+    assert result[False][0] > 0.4 and result[False][1] > 0.3  # the grass is "road": hard left
+    assert result[True][0] <= 0.0 and result[True][1] < 0.15  # the road only: not into the verge
