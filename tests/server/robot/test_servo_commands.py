@@ -107,7 +107,11 @@ def test_calibration_applies_in_the_driver(tmp_path):
         bus.close()
 
 
-def test_bench_bus_reports_rates(capsys):
+def test_bench_bus_reports_rates(capsys, monkeypatch):
+    # the emulator answers from a thread of this process: on a loaded machine (CI runs two test
+    # workers beside it) a 6 ms answer deadline is missed now and then (health "stand"); the
+    # deadline is the real bus's, not what this test is about
+    monkeypatch.setenv("HEXROAD_BUS__TIMEOUT_S", "0.05")
     assert main(["bench", "bus", "--json", "--seconds", "0.3"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["port"].startswith("emulator") and res["baud"] == 1_000_000
