@@ -329,7 +329,6 @@ def pose_for(world: Any, label: str, cycles: int, rng: np.random.Generator) -> t
     from server.terrain.stations import draw_station, station_pose
 
     stations = stations_for(world, label)
-    # one station: no draw, so that such worlds' placements are what they were
     name = stations[int(rng.integers(len(stations)))] if len(stations) > 1 else stations[0]
     st = draw_station(world, name, rng, walk_m=0.12 * cycles + 0.3)
     return station_pose(world, st)

@@ -194,10 +194,12 @@ class Vision:
                 self._road_detector = det
             else:
                 over = {"roi_centre": centre, "roi_width": BORDER_ROI_WIDTH, "roi_outside": BORDER_ROI_OUTSIDE}
-                det = IntrinsicDetector(self.intrinsic_params(**over, memory=None))
                 road = self._road_detector
-                if self.s.border_memory and road is not None:
-                    det.memory = road.memory  # None where the road detector has no memory
+                shared = self.s.border_memory and road is not None and road.memory is not None
+                det = IntrinsicDetector(self.intrinsic_params(**over, **({} if shared else {"memory": None})))
+                if shared:
+                    assert road is not None
+                    det.memory = road.memory
             self._detector = det
         return det
 
