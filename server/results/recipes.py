@@ -7,8 +7,10 @@ the command's output and nothing else; the explanations around the table stay ha
 from __future__ import annotations
 
 import shlex
+from collections.abc import Callable
+from typing import Any
 
-from server.results.recipe import Recipe
+from server.results.recipe import Recipe, Row
 from server.results.rows import (
     blind_rows,
     bus_rows,
@@ -27,6 +29,7 @@ from server.results.rows import (
     suite_rows,
     terrain_model_rows,
     terrain_rows,
+    touch_seeds_rows,
     verge_rows,
     vision_rows,
     walk_rows,
@@ -49,6 +52,28 @@ SPEED_QUICK = "bench roads --scenarios lid --controllers visual --seeds 0 --seco
 # the seed's configuration where it differs from the default's behaviour (the whole suite: next)
 ROADS_SEED = "bench roads --controllers visual,tactile,fused --seeds 0"  # the whole suite, the seed's configuration
 ROADS_QUICK = "bench roads --scenarios lid --controllers tactile --seeds 0 --seconds 20 --workers 1 --no-plots"
+# the must-show's five seeds, where touch steers (a fault or a false positive); the other nine: next
+TOUCH_SEEDS = (
+    "bench roads --scenarios lid,darkness,false-positive,false-positive-right "
+    "--controllers visual,tactile,fused --seeds 0-4"
+)
+
+
+def roads_recipe(
+    name: str, full: str, quick: str, minutes: float, rows: Callable[[dict[str, Any]], list[Row]], plots: bool = False
+) -> Recipe:
+    """A ``bench roads`` recipe: its runs in results/NAME.jsonl (resumed), pictures in results/NAME/ if ``plots``."""
+    pictures = f"--plots results/{name}" if plots else "--no-plots"
+    return Recipe(
+        name,
+        cmd(f"{full} --workers 2 --out results/{name}.jsonl {pictures} --json"),
+        minutes,
+        rows,
+        quick_argv=cmd(f"{quick} --out results/quick/{name}.jsonl --json"),
+        heavy=True,
+        block=roads_block,
+    )
+
 
 RECIPES: list[Recipe] = [
     Recipe(
@@ -102,41 +127,14 @@ RECIPES: list[Recipe] = [
         heavy=True,
     ),
     Recipe("terrain-model", cmd("bench terrain-model --workers 2 --json"), 30.0, terrain_model_rows, heavy=True),
-    Recipe(
-        "roads",
-        cmd(f"{ROADS} --workers 2 --out results/roads.jsonl --plots results/roads --json"),
-        30.0,
-        roads_rows,
-        quick_argv=cmd(f"{ROADS_QUICK} --out results/quick/roads.jsonl --json"),
-        heavy=True,
-        block=roads_block,
+    roads_recipe("roads", ROADS, ROADS_QUICK, 30.0, roads_rows, plots=True),
+    roads_recipe("blind", BLIND, BLIND_QUICK, 6.0, blind_rows),
+    roads_recipe("touch-seeds", TOUCH_SEEDS, ROADS_QUICK, 40.0, touch_seeds_rows),
+    roads_recipe(
+        "roads-seed", f"--config seed.toml {ROADS_SEED}", f"--config seed.toml {ROADS_QUICK}", 40.0, seed_roads_rows
     ),
-    Recipe(
-        "blind",
-        cmd(f"{BLIND} --workers 2 --out results/blind.jsonl --no-plots --json"),
-        6.0,
-        blind_rows,
-        quick_argv=cmd(f"{BLIND_QUICK} --out results/quick/blind.jsonl --json"),
-        heavy=True,
-        block=roads_block,
-    ),
-    Recipe(
-        "roads-seed",
-        cmd(f"--config seed.toml {ROADS_SEED} --workers 2 --out results/roads-seed.jsonl --no-plots --json"),
-        40.0,
-        seed_roads_rows,
-        quick_argv=cmd(f"--config seed.toml {ROADS_QUICK} --out results/quick/roads-seed.jsonl --json"),
-        heavy=True,
-        block=roads_block,
-    ),
-    Recipe(
-        "roads-speed",
-        cmd(f"{SPEED} {SPEED_GRID} --workers 2 --out results/roads-speed.jsonl --plots results/roads-speed --json"),
-        16.0,
-        roads_speed_rows,
-        quick_argv=cmd(f"{SPEED_QUICK} {SPEED_GRID} --out results/quick/roads-speed.jsonl --json"),
-        heavy=True,
-        block=roads_block,
+    roads_recipe(
+        "roads-speed", f"{SPEED} {SPEED_GRID}", f"{SPEED_QUICK} {SPEED_GRID}", 16.0, roads_speed_rows, plots=True
     ),
     Recipe(
         "fuzz",

@@ -262,6 +262,12 @@ def seed_roads_rows(o: dict) -> list[Row]:
     )
 
 
+def touch_seeds_rows(o: dict) -> list[Row]:
+    return roads_rows(
+        o, "the four scenarios where touch steers (lid, darkness, both false positives): five seeds, three controllers"
+    )
+
+
 def blind_rows(o: dict) -> list[Row]:
     """Blind tactile following from ±20° (the seed's Fig. 5.4): on the road at the end, final heading."""
     finals = [e for g in o["table"] for e in g["final_heading_error_deg"]]
