@@ -172,3 +172,34 @@ def test_parse_pytest_reads_the_summary_and_the_fuzz_count():
     assert parse_pytest("==== 1 failed, 3 passed, 2 errors in 9.01s (0:00:09) ====")["failed"] == 3
     with pytest.raises(ValueError, match="no pytest summary"):
         parse_pytest("collected 0 items\n")
+
+
+def test_a_browsers_error_is_said_in_the_serve_long_row():
+    from server.results.rows import serve_long_rows
+
+    out = {
+        "seconds": 300.0,
+        "world": "park-straight",
+        "rest_poll_hz": 20.0,
+        "cycles_classified_on_road": 139,
+        "predicted_on_fraction": 1.0,
+        "gait_rate_hz": 50.02,
+        "gait_ticks_per_wall_s": 42.71,
+        "real_time_factor": 0.854,
+        "tick_lateness_p50_ms": 1.15,
+        "tick_lateness_p99_ms": 20.6,
+        "rest_p50_ms": 51.4,
+        "rest_p99_ms": 75.5,
+    }
+    error = (
+        "Traceback ...\nplaywright._impl._errors.TimeoutError: Page.screenshot: Timeout 120000ms exceeded.\n"
+        "Call log:\n  - taking page screenshot\n"
+    )
+    ((what, figure, _),) = serve_long_rows({**out, "browsers": {"error": error}})
+    assert "headless Chromium" in what
+    assert figure.startswith(
+        "the browsers' process ended in an error (playwright._impl._errors.TimeoutError: "
+        "Page.screenshot: Timeout 120000ms exceeded.); **139 of 139**"
+    )
+    ((_, clean, _),) = serve_long_rows({**out, "browsers": {"pages": ["u"], "screenshot": "s.png"}})
+    assert clean.startswith("**139 of 139** classified on-road cycles predicted On")
