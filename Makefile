@@ -2,7 +2,7 @@
 #   make run    install, then serve the simulated robot (dashboard + REST)
 #   make test   install, lint, then run the whole test suite (what CI runs)
 #   make lint   ruff (lint + format check) and mypy only
-#   make results  rerun every figure of the README's measured section and rewrite it (~1 h 45 min)
+#   make results  rerun every figure of the README's measured section and rewrite it (~3 h 40 min)
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin

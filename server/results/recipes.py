@@ -104,7 +104,7 @@ RECIPES: list[Recipe] = [
     ),
     Recipe("bus", cmd("bench bus --json"), 0.3, bus_rows, quick_argv=cmd("bench bus --seconds 0.3 --json")),
     Recipe("serve", cmd("bench serve --json"), 1.0, serve_rows, quick_argv=cmd("bench serve --seconds 5 --json")),
-    Recipe("serve-long", cmd(SERVE_LONG), 6.0, serve_long_rows, heavy=True),
+    Recipe("serve-long", cmd(SERVE_LONG), 7.5, serve_long_rows, heavy=True),
     Recipe(
         "learn",
         cmd(
@@ -126,10 +126,10 @@ RECIPES: list[Recipe] = [
         quick_argv=cmd("bench soak --seconds 30 --json"),
         heavy=True,
     ),
-    Recipe("terrain-model", cmd("bench terrain-model --workers 2 --json"), 30.0, terrain_model_rows, heavy=True),
+    Recipe("terrain-model", cmd("bench terrain-model --workers 2 --json"), 8.0, terrain_model_rows, heavy=True),
     roads_recipe("roads", ROADS, ROADS_QUICK, 30.0, roads_rows, plots=True),
     roads_recipe("blind", BLIND, BLIND_QUICK, 6.0, blind_rows),
-    roads_recipe("touch-seeds", TOUCH_SEEDS, ROADS_QUICK, 40.0, touch_seeds_rows),
+    roads_recipe("touch-seeds", TOUCH_SEEDS, ROADS_QUICK, 70.0, touch_seeds_rows),
     roads_recipe(
         "roads-seed", f"--config seed.toml {ROADS_SEED}", f"--config seed.toml {ROADS_QUICK}", 40.0, seed_roads_rows
     ),
@@ -157,7 +157,7 @@ RECIPES: list[Recipe] = [
     Recipe(
         "suite",
         cmd("-q -n 2 --dist loadgroup"),
-        10.0,
+        15.0,
         suite_rows,
         heavy=True,
         parse="pytest",
