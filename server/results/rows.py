@@ -128,7 +128,7 @@ def _browser_error(b: object) -> str:
     if not isinstance(b, dict) or "error" not in b:
         return ""
     lines = [ln.strip() for ln in str(b["error"]).splitlines() if ln.strip()]
-    last = next((ln for ln in reversed(lines) if "Error" in ln or "error" in ln), lines[-1] if lines else "no output")
+    last = next((ln for ln in reversed(lines) if "error" in ln.lower()), lines[-1] if lines else "no output")
     return f"the browsers' process ended in an error ({last.replace('|', '/')}); "
 
 
@@ -141,10 +141,10 @@ def serve_long_rows(o: dict) -> list[Row]:
         (
             f"the live service for {o['seconds']:.0f} s walking {o['world']}, {browsers}"
             f"REST at {o['rest_poll_hz']:g} Hz",
-            _browser_error(b) + f"**{named}** classified on-road cycles predicted On; gait {o['gait_rate_hz']:.1f} Hz "
-            "of robot time, "
-            f"{o['gait_ticks_per_wall_s']:.1f} ticks per wall second (the world at {o['real_time_factor']:.2f}x real "
-            f"time); tick lateness p50 {o['tick_lateness_p50_ms']:.1f} ms, p99 {o['tick_lateness_p99_ms']:.0f} ms; "
+            f"{_browser_error(b)}**{named}** classified on-road cycles predicted On; "
+            f"gait {o['gait_rate_hz']:.1f} Hz of robot time, {o['gait_ticks_per_wall_s']:.1f} ticks per wall second "
+            f"(the world at {o['real_time_factor']:.2f}x real time); "
+            f"tick lateness p50 {o['tick_lateness_p50_ms']:.1f} ms, p99 {o['tick_lateness_p99_ms']:.0f} ms; "
             f"REST p50 / p99 {_f(o.get('rest_p50_ms'), '.0f')} / {_f(o.get('rest_p99_ms'), '.0f')} ms",
             "≥ 95 % On",
         )
