@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from server.results.recipe import Recipe
 from server.results.store import ROOT
 
 
@@ -40,22 +41,40 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 
 
 def staleness(record: dict[str, Any]) -> str | None:
-    """Why a stored record is not a figure of the code checked out, or None."""
-    from server.results.machine import CODE_PATHS, code_changed_since
+    """Why a stored record is not a figure of the code checked out, or None: a commit since its
+    own changed code the recipe can run (server/results/deps.py)."""
+    from server.results.deps import relevant
+    from server.results.machine import CODE_PATHS, changed_since
     from server.results.recipes import BY_NAME
 
     rev = record.get("commit")
     if not rev:
         return "measured outside a git checkout"
     recipe = BY_NAME.get(record["recipe"])
-    paths: tuple[str, ...] = CODE_PATHS
-    if recipe is not None and recipe.parse == "pytest":  # the tests it runs and their shared helpers are its code too
-        paths += tuple(a for a in recipe.argv if a.startswith("tests/")) or ("tests",)
-        paths += (":(glob)tests/*.py",)
-    changed = code_changed_since(ROOT, rev, paths)
+    paths: tuple[str, ...] = CODE_PATHS + (("tests",) if recipe is not None and recipe.parse == "pytest" else ())
+    changed = changed_since(ROOT, rev, paths)
     if changed is None:
         return f"measured at {rev}, a commit this checkout does not have"
-    return f"measured at {rev}; the code has changed since" if changed else None
+    moved = changed if recipe is None else relevant(changed, recipe_code(recipe), ROOT)
+    if not moved:
+        return None
+    more = f" and {len(moved) - 1} more" if len(moved) > 1 else ""
+    return f"measured at {rev}; its code has changed since ({moved[0]}{more})"
+
+
+def recipe_code(recipe: Recipe) -> set[Path]:
+    """The project files the recipe's command can import (server/results/deps.py)."""
+    from server.cli.main import COMMAND_MODULES, build_parser
+    from server.results.deps import closure, module_file, pytest_files
+
+    if recipe.program == ("pytest",):
+        return closure(ROOT, pytest_files(ROOT, recipe.argv))
+    if recipe.program != ("hexroad",):
+        raise ValueError(f"recipe {recipe.name}: cannot tell the code of program {recipe.program!r}")
+    func = build_parser().parse_args(list(recipe.argv)).func
+    entry = [module_file(ROOT, m) for m in ("server.cli.main", func.__module__)]
+    registered = [module_file(ROOT, m) for m in COMMAND_MODULES]
+    return closure(ROOT, [f for f in entry if f], [f for f in registered if f])
 
 
 def run(args: argparse.Namespace) -> int:

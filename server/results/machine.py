@@ -83,5 +83,12 @@ def git(root: Path, *args: str) -> tuple[int, str]:
 def code_changed_since(root: Path, rev: str, paths: tuple[str, ...] = CODE_PATHS) -> bool | None:
     """Whether the committed code differs between ``rev`` and HEAD; None when git cannot tell
     (no repository, an unknown commit)."""
-    rc, _ = git(root, "diff", "--quiet", rev, "HEAD", "--", *paths)
-    return {0: False, 1: True}.get(rc)
+    changed = changed_since(root, rev, paths)
+    return None if changed is None else bool(changed)
+
+
+def changed_since(root: Path, rev: str, paths: tuple[str, ...] = CODE_PATHS) -> list[str] | None:
+    """The files of ``paths`` that differ between the commits ``rev`` and HEAD (renamed ones under
+    both names); None when git cannot tell (no repository, an unknown commit)."""
+    rc, out = git(root, "diff", "--name-only", "--no-renames", rev, "HEAD", "--", *paths)
+    return out.splitlines() if rc == 0 else None
