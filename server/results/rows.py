@@ -125,6 +125,8 @@ def serve_rows(o: dict) -> list[Row]:
 
 def _browser_error(b: object) -> str:
     """What went wrong in the browsers' process, said before the figures ('' when nothing did)."""
+    if isinstance(b, dict) and "error" not in b and b.get("screenshot_error"):
+        return f"the rerun viewer's screenshot was not taken ({str(b['screenshot_error']).replace('|', '/')}); "
     if not isinstance(b, dict) or "error" not in b:
         return ""
     lines = [ln.strip() for ln in str(b["error"]).splitlines() if ln.strip()]

@@ -203,3 +203,6 @@ def test_a_browsers_error_is_said_in_the_serve_long_row():
     )
     ((_, clean, _),) = serve_long_rows({**out, "browsers": {"pages": ["u"], "screenshot": "s.png"}})
     assert clean.startswith("**139 of 139** classified on-road cycles predicted On")
+    missed = {"pages": ["u"], "screenshot": None, "screenshot_error": "Timeout 120000ms exceeded."}
+    ((_, shot, _),) = serve_long_rows({**out, "browsers": missed})
+    assert shot.startswith("the rerun viewer's screenshot was not taken (Timeout 120000ms exceeded.); **139 of 139**")
