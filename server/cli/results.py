@@ -11,6 +11,7 @@ unless ``--readme`` is given.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 from typing import Any
@@ -62,16 +63,23 @@ def staleness(record: dict[str, Any]) -> str | None:
     return f"measured at {rev}; its code has changed since ({moved[0]}{more})"
 
 
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    from server.cli.main import build_parser
+
+    return build_parser()
+
+
 def recipe_code(recipe: Recipe) -> set[Path]:
     """The project files the recipe's command can import (server/results/deps.py)."""
-    from server.cli.main import COMMAND_MODULES, build_parser
+    from server.cli.main import COMMAND_MODULES
     from server.results.deps import closure, module_file, pytest_files
 
     if recipe.program == ("pytest",):
         return closure(ROOT, pytest_files(ROOT, recipe.argv))
     if recipe.program != ("hexroad",):
         raise ValueError(f"recipe {recipe.name}: cannot tell the code of program {recipe.program!r}")
-    func = build_parser().parse_args(list(recipe.argv)).func
+    func = _parser().parse_args(list(recipe.argv)).func
     entry = [module_file(ROOT, m) for m in ("server.cli.main", func.__module__)]
     registered = [module_file(ROOT, m) for m in COMMAND_MODULES]
     return closure(ROOT, [f for f in entry if f], [f for f in registered if f])

@@ -19,6 +19,7 @@ the one the project has (main's registry) is read from its list.
 from __future__ import annotations
 
 import ast
+import functools
 import itertools
 from collections.abc import Iterable
 from pathlib import Path
@@ -59,8 +60,10 @@ def _literal(node: ast.AST) -> object:
     return node.value if isinstance(node, ast.Constant) else None
 
 
-def imported(root: Path, file: Path, module_level: bool = False) -> set[Path]:
-    """The project files ``file`` imports (each module of a dotted name: its packages too)."""
+@functools.cache
+def imported(root: Path, file: Path, module_level: bool = False) -> frozenset[Path]:
+    """The project files ``file`` imports (each module of a dotted name: its packages too); read
+    once a process (``bench all --list`` asks for every recipe's closure)."""
     package = _package(root, file)
     names: list[str] = []
     for node in _nodes(ast.parse(file.read_text(encoding="utf-8"), str(file)), module_level):
@@ -79,7 +82,7 @@ def imported(root: Path, file: Path, module_level: bool = False) -> set[Path]:
     for name in names:
         parts = name.split(".")
         out |= {f for k in range(1, len(parts) + 1) if (f := module_file(root, ".".join(parts[:k]))) is not None}
-    return out
+    return frozenset(out)
 
 
 def closure(root: Path, full: Iterable[Path], module_level: Iterable[Path] = ()) -> set[Path]:

@@ -125,10 +125,11 @@ def serve_rows(o: dict) -> list[Row]:
 
 def _browser_error(b: object) -> str:
     """What went wrong in the browsers' process, said before the figures ('' when nothing did)."""
-    if isinstance(b, dict) and "error" not in b and b.get("screenshot_error"):
-        return f"the rerun viewer's screenshot was not taken ({str(b['screenshot_error']).replace('|', '/')}); "
-    if not isinstance(b, dict) or "error" not in b:
+    if not isinstance(b, dict):
         return ""
+    if "error" not in b:  # the process ran; only its screenshot may have failed
+        shot = b.get("screenshot_error")
+        return f"the rerun viewer's screenshot was not taken ({str(shot).replace('|', '/')}); " if shot else ""
     lines = [ln.strip() for ln in str(b["error"]).splitlines() if ln.strip()]
     last = next((ln for ln in reversed(lines) if "error" in ln.lower()), lines[-1] if lines else "no output")
     return f"the browsers' process ended in an error ({last.replace('|', '/')}); "
