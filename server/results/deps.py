@@ -60,10 +60,13 @@ def _literal(node: ast.AST) -> object:
     return node.value if isinstance(node, ast.Constant) else None
 
 
-@functools.cache
-def imported(root: Path, file: Path, module_level: bool = False) -> frozenset[Path]:
-    """The project files ``file`` imports (each module of a dotted name: its packages too); read
-    once a process (``bench all --list`` asks for every recipe's closure)."""
+def imported(root: Path, file: Path, module_level: bool = False) -> set[Path]:
+    """The project files ``file`` imports (each module of a dotted name: its packages too)."""
+    return set(_imported(root, file, module_level))
+
+
+@functools.cache  # read once a process: `bench all --list` asks for every recipe's closure
+def _imported(root: Path, file: Path, module_level: bool) -> frozenset[Path]:
     package = _package(root, file)
     names: list[str] = []
     for node in _nodes(ast.parse(file.read_text(encoding="utf-8"), str(file)), module_level):
@@ -95,7 +98,7 @@ def closure(root: Path, full: Iterable[Path], module_level: Iterable[Path] = ())
         if seen.get(f) is True or (f in seen and not whole):
             continue
         seen[f] = whole
-        todo += [(g, whole) for g in imported(root, f, module_level=not whole)]
+        todo += [(g, whole) for g in _imported(root, f, not whole)]
     return set(seen)
 
 
