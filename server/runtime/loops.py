@@ -259,14 +259,17 @@ class Loops:
         """(speed, turn) for the next gait cycle: the active controller gives the turn rate (visual: ω
         of §4.3.3, 0 when no path is seen; tactile: θ̇ of Eq. 4.3 times the gait's full turn rate,
         control/tactile.py). The robot walks at a constant speed (§4.2.2), or, while vision steers
-        with ``vision.forward_speed = "path"``, at v = c_v · path length of Alg. 4.4 (0: no path, stop)."""
+        with ``vision.forward_speed = "path"``, at v = c_v · path length of Alg. 4.4 (0: no path, stop).
+        Vision's ω is clipped to the gait's full turn rate: the gait turns no faster (it clips each
+        half cycle's yaw to max_turn_deg), and the border escape dead-reckons the cycle's turn from
+        the command — vision asks for up to 0.44 rad/s, 67° a cycle, where the legs turn 24°."""
         speed = self.settings.gait.default_speed_m_s
+        full = self.limits()[1]
         if self.active_controller() == ActiveController.VISUAL.value:
             v, turn = self.visual_command()
             self.escape.clear()
-            return (v if self.settings.vision.forward_speed == "path" else speed), turn
+            return (v if self.settings.vision.forward_speed == "path" else speed), max(-full, min(full, turn))
         self.visual_omegas, self.visual_speeds = [], []
-        full = self.limits()[1]
         return speed, turn_rate(self.escape.action(self.tactile.action, full), full)
 
     def visual_command(self) -> tuple[float, float]:
