@@ -131,12 +131,23 @@ def test_place_and_push_are_no_bad_image(rt_camera):
 def test_visual_speed_is_c_v_times_path_length_only_with_forward_speed_path(rt):
     rt.controller = "visual"
     default = rt.settings.gait.default_speed_m_s
-    rt.visual_omegas, rt.visual_speeds = [0.1, 0.3], [0.02, 0.04]
-    assert rt._command_for_next_cycle() == pytest.approx((default, 0.2))  # hexroad: constant speed
+    rt.visual_omegas, rt.visual_speeds = [0.05, 0.15], [0.02, 0.04]
+    assert rt._command_for_next_cycle() == pytest.approx((default, 0.1))  # hexroad: constant speed
     rt.settings.vision.forward_speed = "path"
-    rt.visual_omegas, rt.visual_speeds = [0.1, 0.3], [0.02, 0.04]
-    assert rt._command_for_next_cycle() == pytest.approx((0.03, 0.2))  # Alg. 4.4: the frames' mean v
+    rt.visual_omegas, rt.visual_speeds = [0.05, 0.15], [0.02, 0.04]
+    assert rt._command_for_next_cycle() == pytest.approx((0.03, 0.1))  # Alg. 4.4: the frames' mean v
     rt.visual_omegas, rt.visual_speeds = [0.0], [0.0]
     assert rt._command_for_next_cycle() == (0.0, 0.0)  # no path: stop
     rt.controller = "tactile"
     assert rt._command_for_next_cycle()[0] == default  # touch walks at the constant speed (§4.2.2)
+
+
+def test_visions_turn_is_commanded_within_the_gaits_full_turn_rate(rt):
+    """The gait turns no faster than max_turn_deg a half cycle, and the border escape dead-reckons
+    the command: 0.44 rad/s asked must not count as 67° a cycle where the legs turn 24°."""
+    rt.controller = "visual"
+    full = rt.limits()[1]
+    assert full == pytest.approx(0.163, abs=1e-3)
+    for asked, expect in ((0.44, full), (-0.44, -full), (0.1, 0.1)):
+        rt.visual_omegas, rt.visual_speeds = [asked], [0.03]
+        assert rt._command_for_next_cycle()[1] == pytest.approx(expect)
