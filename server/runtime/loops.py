@@ -256,13 +256,10 @@ class Loops:
             self.log(f"switch to {decision.active.value}: {decision.reason}")
 
     def _command_for_next_cycle(self) -> tuple[float, float]:
-        """(speed, turn) for the next gait cycle: the active controller gives the turn rate (visual: ω
-        of §4.3.3, 0 when no path is seen; tactile: θ̇ of Eq. 4.3 times the gait's full turn rate,
-        control/tactile.py). The robot walks at a constant speed (§4.2.2), or, while vision steers
-        with ``vision.forward_speed = "path"``, at v = c_v · path length of Alg. 4.4 (0: no path, stop).
-        Vision's ω is clipped to the gait's full turn rate: the gait turns no faster (it clips each
-        half cycle's yaw to max_turn_deg), and the border escape dead-reckons the cycle's turn from
-        the command — vision asks for up to 0.44 rad/s, 67° a cycle, where the legs turn 24°."""
+        """(speed, turn) for the next gait cycle: the turn rate of the active controller (visual: ω of
+        §4.3.3, 0 without a path, clipped to the gait's full rate, which the legs cannot exceed and
+        the escape dead-reckons from; tactile: θ̇ of Eq. 4.3 times the full rate, control/tactile.py)
+        at a constant speed (§4.2.2) or, with ``vision.forward_speed = "path"``, c_v · path length."""
         speed = self.settings.gait.default_speed_m_s
         full = self.limits()[1]
         if self.active_controller() == ActiveController.VISUAL.value:
