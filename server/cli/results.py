@@ -103,12 +103,22 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if readme is not None:
         split(readme.read_text(), str(readme))  # markers checked before an hour of runs, not after
+
+    def rewrite_readme() -> None:
+        if readme is not None:
+            records = {r.name: read_record(out, r.name) for r in RECIPES}
+            _, previous, _ = split(readme.read_text(), str(readme))
+            write_atomic(readme, rewrite(readme, render(RECIPES, records, previous, staleness)))
+
     failed: list[str] = []
     if not args.render_only:
         for k, r in enumerate(picked, 1):
             if args.quick and r.quick_argv is None and (r.heavy or r.minutes > 1):
                 print(f"bench all: [{k}/{len(picked)}] {r.name}: no quick variant, skipped", file=sys.stderr)
                 continue
+            # the README as the records stand before each recipe: a run stopped midway leaves it
+            # consistent, and the suite (a recipe) checks the README against them
+            rewrite_readme()
             print(
                 f"bench all: [{k}/{len(picked)}] {r.name}: {r.command(args.quick)} (~{r.minutes:g} min)",
                 file=sys.stderr,
@@ -124,9 +134,7 @@ def run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     if readme is not None:
-        records = {r.name: read_record(out, r.name) for r in RECIPES}
-        _, previous, _ = split(readme.read_text(), str(readme))
-        write_atomic(readme, rewrite(readme, render(RECIPES, records, previous, staleness)))
+        rewrite_readme()
         print(f"bench all: {readme} rewritten from {out}", file=sys.stderr)
     if failed:
         print(f"bench all: failed: {', '.join(failed)}", file=sys.stderr)

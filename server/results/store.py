@@ -3,11 +3,16 @@
 A stored record: the recipe's name and command, the command's output, the commit and settings it
 ran at, the machine, the load average before and after, the wall time. A failed run leaves the
 previous record in place (shown stale) and says why.
+
+A ``bench roads`` recipe resumes its runs file (``--out results/NAME.jsonl``: a row whose scenario,
+controller, seed and settings are there is not run again), so before it runs, the rows of another
+commit are dropped from that file: a resumed figure is measured on the code it is shown for.
 """
 
 from __future__ import annotations
 
 import datetime
+import itertools
 import json
 import os
 import re
@@ -33,6 +38,40 @@ def child_argv(recipe: Recipe, quick: bool, config: str | None) -> list[str]:
     if recipe.program == ("pytest",):
         return [sys.executable, "-m", "pytest", *argv]
     return [*recipe.program, *argv]
+
+
+def out_file(argv: list[str]) -> Path | None:
+    """The runs file a command resumes (``--out FILE.jsonl``), relative to the repository."""
+    for flag, value in itertools.pairwise(argv):
+        if flag == "--out" and value.endswith(".jsonl"):
+            return ROOT / value
+    return None
+
+
+def keep_rows_of(path: Path, head: str) -> int:
+    """Keep the rows of ``path`` (JSON lines) run at commit ``head`` exactly (not ``-dirty``), drop
+    the others and any torn line, atomically; returns how many were dropped."""
+    if not path.is_file():
+        return 0
+    kept, dropped = [], 0
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            row = None
+        if isinstance(row, dict) and row.get("commit") == head:
+            kept.append(line)
+        elif line.strip():
+            dropped += 1
+    if dropped:
+        write_atomic(path, "".join(f"{ln}\n" for ln in kept))
+    return dropped
+
+
+def head_commit() -> str:
+    """The full commit of HEAD ("" outside git)."""
+    r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=False)
+    return r.stdout.strip() if r.returncode == 0 else ""
 
 
 def parse_json(stdout: str) -> dict[str, Any]:
@@ -102,6 +141,9 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
     Raises RuntimeError naming the recipe when the command fails or prints no output to parse; the
     previous record, if any, stays."""
     argv = child_argv(recipe, quick, config)
+    runs = out_file(argv)
+    if runs is not None and (dropped := keep_rows_of(runs, head_commit())):
+        print(f"bench all: {recipe.name}: {dropped} runs of another commit dropped from {runs}", file=sys.stderr)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
     before, t0 = load(), time.perf_counter()
