@@ -146,6 +146,7 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
         print(f"bench all: {recipe.name}: {dropped} runs of another commit dropped from {runs}", file=sys.stderr)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH", "")) if p)
+    at = commit(ROOT)  # the code that runs: a commit made while it runs is not its figure's
     before, t0 = load(), time.perf_counter()
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     returncode, stdout = run_child(argv, env)
@@ -160,7 +161,7 @@ def run_recipe(recipe: Recipe, out_dir: Path, *, quick: bool = False, config: st
         "recipe": recipe.name,
         "command": recipe.command(quick),
         "quick": quick and recipe.quick_argv is not None,
-        **commit(ROOT),
+        **at,
         "settings_hash": settings_hash(config),
         "config": config,
         "machine": machine(),
