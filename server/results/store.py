@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from server.atomic import write_atomically as write_atomic
-from server.results.machine import commit, load, machine, settings_hash
+from server.results.machine import commit, git, load, machine, settings_hash
 from server.results.recipe import Recipe
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -70,8 +70,8 @@ def keep_rows_of(path: Path, head: str) -> int:
 
 def head_commit() -> str:
     """The full commit of HEAD ("" outside git)."""
-    r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=False)
-    return r.stdout.strip() if r.returncode == 0 else ""
+    rc, head = git(ROOT, "rev-parse", "HEAD")
+    return head if rc == 0 else ""
 
 
 def parse_json(stdout: str) -> dict[str, Any]:
