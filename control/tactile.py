@@ -107,7 +107,7 @@ class TactileParams:
         60.0, "Largest turn back along the border after an escape [deg] (control/escape.py)", ge=0, le=180
     )
     inset_m: float = param(
-        0.4,
+        0.53,
         "After turning back along a border, walk this far into the road (dead reckoning) before following it; "
         "0 = stay where the road was felt again [m] (control/escape.py)",
         ge=0,

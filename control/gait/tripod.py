@@ -12,15 +12,20 @@ with the present positions it read (the joints ``reads_needed`` asked for) and s
 returns; the gait never knows whether it drives the simulator or the real robot.
 
 Body motion per half cycle: a step ``a`` and a yaw ``dpsi`` from the commanded speed and turn rate
-(latched at the start of a cycle, so "commanded per cycle"), a = v T_half, dpsi = ω T_half, with
-T_half the nominal duration of a half cycle, clipped to max_step_m and max_turn_deg. A swinging leg
+(latched at the start of a cycle, so "commanded per cycle"), a = ¾ v T_half, dpsi = ω T_half, with
+T_half the nominal duration of a half cycle, clipped to max_step_m and max_turn_deg (the ¾ because the
+body advances 4a/3 a half cycle, below: so it walks v, the speed commanded). A swinging leg
 is placed 1.5 steps ahead of its neutral foothold, turned by dpsi; BL re-centres the body over its
 feet (Eq. 2.28) and adds half a step and the yaw, which Eq. 2.28 does not have (so the body turns
 dpsi per half cycle and each foot sweeps [-dpsi, +dpsi] of yaw about its neutral foothold; the
-first version turned the target by 1.5 dpsi, which biased every stance by +dpsi/2 in a turn). In
-steady state (straight walking) the re-centring moves the body 5a/6 and the extra half step a/2,
-so the body advances 4a/3 per half cycle and every foot sweeps [-7a/6, +3a/2] around its neutral
-foothold (touch-down at +3a/2, after the next levelling +a/6, lift-off at -7a/6).
+first version turned the target by 1.5 dpsi, which biased every stance by +dpsi/2 in a turn). BL
+re-centres the feet's centroid on the neutral stance's, not on the body's axis as Eq. 2.28 does: the
+neutral stance below has its rear feet further back than its front feet forward (centroid 4.3 mm
+behind the axis), and centring on the axis made the body drift back 2/3 of that every half cycle,
+2.2 mm/s whatever the command (the robot stepping in place walked backwards). In steady state
+(straight walking) the re-centring moves the body 5a/6 and the extra half step a/2, so the body
+advances 4a/3 per half cycle (``STEADY_ADVANCE``) and every foot sweeps [-7a/6, +3a/2] around its
+neutral foothold (touch-down at +3a/2, after the next levelling +a/6, lift-off at -7a/6).
 
 The neutral stance (``neutral_stance``): each foot ``stance_radius_m`` from its coxa pivot along the
 mount yaw, the front and rear feet then moved outward along x until the whole stride is reachable
@@ -43,6 +48,9 @@ from control.gait.kinematics import LegGeometry, UnreachableError, angles_to_tic
 from control.gait.levelling import level
 from control.params import param
 from perception.records import FEMUR, FRONT_LEG_JOINTS, TRIPLE_A, TRIPLE_B, GaitCycle, ServoSample, joint
+
+#: Body advance per half cycle in steady straight walking, in steps a: 5a/6 re-centring + a/2 (above).
+STEADY_ADVANCE = 4.0 / 3.0
 
 #: The PhantomX Mark II's leg geometry (the default everywhere).
 PHANTOMX = LegGeometry()
@@ -89,10 +97,11 @@ class GaitParams:
         return self.levelling_s + self.lift_s + self.forward_s + self.lift_height_m / self.down_speed_m_s
 
     def limits(self) -> tuple[float, float]:
-        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do: its largest step and yaw
-        per half cycle (max_step_m, max_turn_deg) over the nominal half-cycle duration."""
+        """Largest forward speed [m/s] and turn rate [rad/s] the gait can do: the body's advance at its
+        largest step (4/3 max_step_m) and its largest yaw per half cycle (max_turn_deg), over the
+        nominal half-cycle duration."""
         T = self.half_cycle_s
-        return self.max_step_m / T, math.radians(self.max_turn_deg) / T
+        return STEADY_ADVANCE * self.max_step_m / T, math.radians(self.max_turn_deg) / T
 
 
 class Stage(Enum):
@@ -198,6 +207,8 @@ class TripodGait:
         self.center = center_tick
         self.signs = np.ones(18) if signs is None else np.asarray(signs, dtype=float)
         self.neutral = neutral_stance(params, geometry)
+        #: Where BL re-centres the feet: on the neutral stance's centroid in x and y (see the module's docstring).
+        self.centre = np.array([*self.neutral[:, :2].mean(axis=0), 0.0])
         self.feet = self.neutral.copy()  # commanded feet in the body frame
         self.contact = np.ones(6, dtype=bool)
         self.stage = Stage.STAND
@@ -342,14 +353,14 @@ class TripodGait:
             self._cycle_cmd = (self._speed, self._turn)
         v, w = self._cycle_cmd
         T = self.p.half_cycle_s
-        a = float(np.clip(v * T, -self.p.max_step_m, self.p.max_step_m))
+        a = float(np.clip(v * T / STEADY_ADVANCE, -self.p.max_step_m, self.p.max_step_m))
         yaw = float(np.clip(w * T, -np.deg2rad(self.p.max_turn_deg), np.deg2rad(self.p.max_turn_deg)))
         a, yaw = self._fit_command(triple, a, yaw)
         h = _Half(triple=triple, phase0=phase0, advance=a, yaw=yaw, t0=t)
         h.start = self.feet.copy()
         # BL: level over the footholds (Eq. 2.20-2.28), then half the advance and the yaw.
         _, _, lev = level(self.feet, self.p.body_height_m)
-        lev = lev - np.array([0.5 * a, 0.0, 0.0])
+        lev = lev + self.centre - np.array([0.5 * a, 0.0, 0.0])
         h.end = lev @ _rotz(-yaw).T
         self._half = h
         self.contact[:] = True

@@ -92,11 +92,11 @@ class GaitSettings(_params_section(GaitParams)):  # type: ignore[misc]  # built 
 
     # Not a parameter of the gait: the runtime's command in autonomous modes.
     default_speed_m_s: float = Field(
-        0.03,
+        0.04,
         ge=0,
         le=0.5,
         description=(
-            "Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to max_step_m per half cycle"
+            "Constant forward speed in autonomous modes [m/s] (§4.2.2); the gait clips it to its largest, gait.limits()"
         ),
     )
 
@@ -115,6 +115,15 @@ class SimSettings(_Section):
     hfield_cell_m: float = Field(0.02, gt=0, le=1, description="Terrain height-field resolution [m]")
     position_noise_ticks: float = Field(0.3, ge=0, le=100, description="Std of the present-position read noise [ticks]")
     shadow_size: int = Field(1024, ge=0, le=8192, description="MuJoCo shadow map size [px]; 0 turns shadows off")
+    multisamples: int = Field(
+        0,
+        ge=0,
+        le=16,
+        description=(
+            "Anti-aliasing samples of the rendered camera (MuJoCo's offsamples; its default 4 costs ~40 % of a "
+            "frame on the CPU, docs/simulator.md); 0 = none"
+        ),
+    )
     visual_cell_m: float = Field(
         0.24,
         gt=0,

@@ -266,7 +266,7 @@ def roads_rows(
 
 def roads_speed_rows(o: dict) -> list[Row]:
     return roads_rows(
-        o, "the seed's forward speed v = c_v · path length against the constant 0.03 m/s (a settings grid)"
+        o, "the seed's forward speed v = c_v · path length against a constant gait.default_speed_m_s (settings grid)"
     )
 
 

@@ -93,7 +93,7 @@ def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
 
 def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
     assert TactileParams().escape().escape_turn == 1.0
-    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.4, 30.0, 3)
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.53, 30.0, 3)
 
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:

@@ -46,6 +46,7 @@ class SceneOptions:
     camera_pitch_deg: float = 15.0
     camera_mast_m: float = 0.2
     shadow_size: int = 1024
+    multisamples: int = 0
     visual_cell_m: float = 0.24
     timestep_s: float = 0.002
     cell_m: float = 0.02
@@ -230,7 +231,7 @@ def scene_xml(world: World, grid: TerrainGrid, o: SceneOptions) -> str:
   <option timestep="{o.timestep_s}" integrator="implicitfast" cone="pyramidal"/>
   <visual>
     <global offwidth="{offw}" offheight="{offh}"/>
-    <quality shadowsize="{o.shadow_size}"/>
+    <quality shadowsize="{o.shadow_size}" offsamples="{o.multisamples}"/>
     <headlight ambient="0.30 0.34 0.46" diffuse="0 0 0" specular="0 0 0"/>
     <map shadowclip="{shadowclip:.4f}" znear="0.0003" zfar="60"/>
   </visual>

@@ -47,6 +47,7 @@ class SimRobot:
             camera_pitch_deg=s.camera.pitch_deg,
             camera_mast_m=s.camera.mast_m,
             shadow_size=s.sim.shadow_size,
+            multisamples=s.sim.multisamples,
             visual_cell_m=s.sim.visual_cell_m,
             timestep_s=s.sim.timestep_s,
             cell_m=s.sim.hfield_cell_m,

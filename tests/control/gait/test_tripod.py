@@ -177,10 +177,14 @@ def test_straight_walking_stays_within_reach_and_turning_is_scaled_not_refused()
         ticks = 0
         for _ in range(4):
             ticks += len(_one_cycle(d, touch)[1])
+        first = d.gait.unreachable
+        for _ in range(4):
+            _one_cycle(d, touch)
+        assert d.gait.unreachable == first, (turn, first, d.gait.unreachable)  # none in the steady state
         if turn == 0.0:
-            assert d.gait.unreachable == 0
+            assert first == 0
         else:  # the lift-off point of a turn's first cycles is not yet the steady-state one
-            assert d.gait.unreachable <= 0.01 * ticks, (turn, d.gait.unreachable, ticks)
+            assert first <= 0.025 * ticks, (turn, first, ticks)
 
 
 def test_neutral_stance_keeps_the_stride_reachable_with_the_foot_lifted():
@@ -199,5 +203,32 @@ def test_limits_are_the_largest_step_and_yaw_per_nominal_half_cycle():
     T = PARAMS.levelling_s + PARAMS.lift_s + PARAMS.forward_s + PARAMS.lift_height_m / PARAMS.down_speed_m_s
     v, w = PARAMS.limits()
     assert PARAMS.half_cycle_s == pytest.approx(T)
-    assert (v, w) == pytest.approx((PARAMS.max_step_m / T, np.deg2rad(PARAMS.max_turn_deg) / T))
+    assert (v, w) == pytest.approx((4 / 3 * PARAMS.max_step_m / T, np.deg2rad(PARAMS.max_turn_deg) / T))
     assert GaitParams().limits()[1] == pytest.approx(0.163, abs=1e-3)  # the full turn rate of control/tactile.py
+
+
+@pytest.mark.parametrize("speed", [0.001, 0.02, 0.035])
+def test_the_body_walks_the_commanded_speed(speed):
+    """In steady straight walking a planted foot slides back by the body's advance, v·T_half a half
+    cycle: the step is a = ¾ v T_half and the body advances 4a/3 (re-centring 5a/6 + a/2), with no
+    drift of its own (BL re-centres on the neutral stance's centroid, 4 mm behind the body's axis)."""
+    d = Driver(TripodGait(PARAMS))
+    d.gait.command(speed, 0.0)
+    d.until_walking()
+
+    def touch(d, out):
+        g = d.gait
+        for leg in range(6):
+            d.femur_error[leg] = 10.0 if g.phase in (3, 7) and g.feet[leg][2] < -0.09 + 0.002 else 0.0
+
+    for _ in range(3):  # reach the steady state
+        _one_cycle(d, touch)
+    ends, phase, feet = {}, d.gait.phase, d.gait.feet.copy()
+    while len(ends) < 2:
+        out = d.step()
+        touch(d, out)
+        if (phase, d.gait.phase) == (7, None) or ((phase, d.gait.phase) == (3, 4) and 7 in ends):
+            ends.setdefault(phase, feet)  # the end of a half B, then of the half A after it
+        phase, feet = d.gait.phase, d.gait.feet.copy()
+    slide = ends[3][list(TRIPLE_B), 0] - ends[7][list(TRIPLE_B), 0]  # over half A, where triple B stands
+    assert slide == pytest.approx(-speed * PARAMS.half_cycle_s, abs=1e-4)

@@ -122,4 +122,4 @@ def test_the_teleop_limit_stays_physical_at_the_bounds(client):
     )
     assert r.status_code == 200, r.text
     lim = client.get("/api/info").json()["teleop_limits"]
-    assert lim["speed"] < 1.0 and lim["turn_rate"] < 7.0, lim
+    assert lim["speed"] < 1.1 and lim["turn_rate"] < 7.0, lim  # 4/3 · 0.1 m / 0.125 s = 1.07 m/s

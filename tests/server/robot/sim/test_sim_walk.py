@@ -76,15 +76,20 @@ def test_a_turn_rate_bends_the_path_accordingly(capsys, turn):
 
 @pytest.mark.slow
 def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_finds_ground():
-    """park-gravel's left verge is gravel 3 cm above the road: walk onto it at 60° to the road."""
+    """park-gravel's left verge is gravel 3 cm above the road: walk onto it at 60° to the road. A
+    lowered leg counts as on the ground if the simulator has it in contact at the end of D or in the
+    3 ticks after (60 ms: a foot resting on a bump can be 0.1 mm clear at the one tick)."""
     hw = load_world("park-gravel").half_width
     prev: list[int | None] = [None]
-    ends: list[tuple] = []  # (lowered triple, foot contacts) at the end of each D phase
+    ends: list[tuple] = []  # (lowered triple, foot contacts, believed contacts, ticks since the end of D)
 
     def on_tick(ev):
         ph = g.phase
+        for i, (triple, touching, believed, age) in enumerate(ends):
+            if age < 3:
+                ends[i] = (triple, touching | robot.foot_contacts(), believed, age + 1)
         if prev[0] in (3, 7) and ph != prev[0]:
-            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, robot.foot_contacts(), ev.out.sample.contact))
+            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, robot.foot_contacts(), ev.out.sample.contact, 0))
         prev[0] = ph
 
     w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0), on_tick=on_tick)
@@ -94,7 +99,7 @@ def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_
     assert gt.foot_terrain.count("gravel") >= 4, gt.foot_terrain  # it is on the verge now
     assert np.rad2deg(w.max_roll) < 10 and np.rad2deg(w.max_pitch) < 10
     assert len(ends) >= 12
-    for triple, touching, believed in ends:
+    for triple, touching, believed, _ in ends:
         assert all(touching[leg] for leg in triple), (triple, touching)  # each lowered leg on the ground
         assert believed.all()
     assert g.unreachable == 0
