@@ -223,7 +223,8 @@ def test_the_body_walks_the_commanded_speed(speed):
 
     for _ in range(3):  # reach the steady state
         _one_cycle(d, touch)
-    ends, phase, feet = {}, d.gait.phase, d.gait.feet.copy()
+    ends: dict[int | None, np.ndarray] = {}
+    phase, feet = d.gait.phase, d.gait.feet.copy()
     while len(ends) < 2:
         out = d.step()
         touch(d, out)
