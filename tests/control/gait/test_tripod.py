@@ -75,6 +75,13 @@ def _one_cycle(d: Driver, on_d=None):
             return out.cycle, samples
 
 
+def _touch_at_nominal_height(d: Driver, out=None) -> None:
+    """Flat ground 2 mm above the nominal footholds: a lowering leg (D, D') there feels a femur error."""
+    g = d.gait
+    for leg in range(6):
+        d.femur_error[leg] = 10.0 if g.phase in (3, 7) and g.feet[leg][2] < -0.09 + 0.002 else 0.0
+
+
 def test_phase_order_in_the_emitted_samples():
     """BL, UP, F, D, BL', UP', F', D' (§2.2.3), each once per cycle, in that order."""
     d = Driver(TripodGait(PARAMS))
@@ -169,17 +176,12 @@ def test_straight_walking_stays_within_reach_and_turning_is_scaled_not_refused()
         d.gait.command(0.045, turn)
         d.until_walking()
 
-        def touch(d, out):
-            g = d.gait
-            for leg in range(6):
-                d.femur_error[leg] = 10.0 if g.phase in (3, 7) and g.feet[leg][2] < -0.09 + 0.002 else 0.0
-
         ticks = 0
         for _ in range(4):
-            ticks += len(_one_cycle(d, touch)[1])
+            ticks += len(_one_cycle(d, _touch_at_nominal_height)[1])
         first = d.gait.unreachable
         for _ in range(4):
-            _one_cycle(d, touch)
+            _one_cycle(d, _touch_at_nominal_height)
         assert d.gait.unreachable == first, (turn, first, d.gait.unreachable)  # none in the steady state
         if turn == 0.0:
             assert first == 0
@@ -216,18 +218,13 @@ def test_the_body_walks_the_commanded_speed(speed):
     d.gait.command(speed, 0.0)
     d.until_walking()
 
-    def touch(d, out):
-        g = d.gait
-        for leg in range(6):
-            d.femur_error[leg] = 10.0 if g.phase in (3, 7) and g.feet[leg][2] < -0.09 + 0.002 else 0.0
-
     for _ in range(3):  # reach the steady state
-        _one_cycle(d, touch)
+        _one_cycle(d, _touch_at_nominal_height)
     ends: dict[int | None, np.ndarray] = {}
     phase, feet = d.gait.phase, d.gait.feet.copy()
     while len(ends) < 2:
         out = d.step()
-        touch(d, out)
+        _touch_at_nominal_height(d, out)
         if (phase, d.gait.phase) == (7, None) or ((phase, d.gait.phase) == (3, 4) and 7 in ends):
             ends.setdefault(phase, feet)  # the end of a half B, then of the half A after it
         phase, feet = d.gait.phase, d.gait.feet.copy()

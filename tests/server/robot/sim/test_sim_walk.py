@@ -84,12 +84,12 @@ def test_stepping_onto_the_3_cm_gravel_verge_keeps_the_body_level_and_every_leg_
     ends: list[tuple] = []  # (lowered triple, foot contacts, believed contacts, ticks since the end of D)
 
     def on_tick(ev):
-        ph = g.phase
+        ph, now = g.phase, robot.foot_contacts()
         for i, (triple, touching, believed, age) in enumerate(ends):
             if age < 3:
-                ends[i] = (triple, touching | robot.foot_contacts(), believed, age + 1)
+                ends[i] = (triple, touching | now, believed, age + 1)
         if prev[0] in (3, 7) and ph != prev[0]:
-            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, robot.foot_contacts(), ev.out.sample.contact, 0))
+            ends.append((TRIPLE_A if prev[0] == 3 else TRIPLE_B, now, ev.out.sample.contact, 0))
         prev[0] = ph
 
     w = walker("park-gravel", pose=(0.0, hw - 0.4, 60.0), on_tick=on_tick)
