@@ -143,6 +143,7 @@ class WizardLink:
                 rt.window.clear()
                 rt.first_cycle = rt.gait.cycle_index
                 self.record_from = rt.gait.cycle_index
+                self._turns = 0  # each round's turning steps + - - + ... sum to no heading change
 
             rt.commands.submit(fresh)
         elif action == "repeat":
@@ -240,6 +241,8 @@ class WizardLink:
             "after_turn_rad_s": round(after_turn, 4),
             "true_class": row.true_class,
             "true_sub_terrain": row.true_sub_terrain,
+            "lateral_m": row.lateral_m,
+            "heading_error_deg": None if row.heading_error_deg is None else round(row.heading_error_deg, 2),
         }
         try:  # an fsync'ed line: off the event loop when live
             if await rt.call(session.record, cycle, meta):
