@@ -81,7 +81,12 @@ def model_markdown(status: dict[str, Any]) -> str:
     lines = [
         text,
         f"- {card.get('n_cycles') or sum(per.values()) or '?'} training cycles"
-        + (f" ({', '.join(f'{k} {v}' for k, v in per.items())})" if per else ""),
+        + (f" ({', '.join(f'{k} {v}' for k, v in per.items())})" if per else "")
+        + (
+            " of the rounds and the validation walk"
+            if card.get("fitted_on") == "training rounds and validation walk"
+            else ""
+        ),
         "- validation walk: "
         + (f"**{val:.1%}**" if val is not None else "none")
         + (f", gamma {card.get('svm_gamma')}, C {card.get('svm_c')}" if card.get("svm_c") is not None else ""),

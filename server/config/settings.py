@@ -453,6 +453,15 @@ class LearningSettings(_Section):
             "has the turning steps the runtime classifies after (§4.2.3) [rad/s]; 0: straight"
         ),
     )
+    refit_with_validation: bool = Field(
+        True,
+        description=(
+            "Once gamma and C are chosen on the validation walk, fit the model on the training rounds and the "
+            "walk together (its cycles after turning steps are data too) when the walk scored at least "
+            "min_validation_accuracy; false: on the training rounds alone. The validation accuracy reported "
+            "is that of the fit without the walk either way"
+        ),
+    )
     min_validation_accuracy: float = Field(
         0.9,
         ge=0,

@@ -259,6 +259,8 @@ class LearningSession:
                 f"; validation walk {val:.1%} on {res.validation.n_cycles} cycles "
                 f"(gamma {res.choice.gamma}, C {res.choice.c:g} chosen on it)"
             )
+            if (res.model.metadata.get("validation") or {}).get("fitted_on") == "training rounds and validation walk":
+                summary += "; the model then fitted on the rounds and the walk"
         else:
             summary += "; loaded"
         result["card"] = res.model.metadata.get("card")

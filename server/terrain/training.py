@@ -106,9 +106,13 @@ def train_validated(
     progress: Callable[[str], None] | None = None,
 ) -> TrainResult:
     """The wizard's training with a validation walk: (gamma, C) chosen on ``validation`` among
-    ``learning.gamma_grid`` x ``learning.c_grid`` (fitted on ``dataset``), then the model fitted on
-    ``dataset`` with them, its report on the validation walk and its card. ``progress(text)``
-    hears what is being fitted. ValueError names the problem."""
+    ``learning.gamma_grid`` x ``learning.c_grid`` (fitted on ``dataset``), the report on the walk
+    of the model fitted on ``dataset`` with them, and the model returned: that one, or with
+    ``learning.refit_with_validation`` (default) and a walk at or above
+    ``learning.min_validation_accuracy`` the one fitted on ``dataset`` and ``validation`` together
+    (the usual last step of model selection: the walk's cycles after turning steps are the
+    runtime's kind of cycle; measured in docs/learning.md). The card says which.
+    ``progress(text)`` hears what is being fitted. ValueError names the problem."""
     ls = settings.learning
     class_map = class_map or ClassMap()
     dataset, validation = list(dataset), list(validation)
@@ -125,13 +129,20 @@ def train_validated(
         )
     except TrainingError as e:
         raise ValueError(f"validation: {e}") from None
+    kernel = (choice.gamma, choice.c)
     if progress is not None:
         progress(f"fitting the model (gamma {choice.gamma}, C {choice.c:g}) and its {cv}-fold report")
-    res = train_dataset(
-        dataset, settings, class_map=class_map, cv=cv, metadata=metadata, kernel=(choice.gamma, choice.c), drive=drive
-    )
+    res = train_dataset(dataset, settings, class_map=class_map, cv=cv, metadata=metadata, kernel=kernel, drive=drive)
     pred = res.model.predict_sub(xv).astype(str)
-    res.validation = build_report(labels_v, pred, class_map, kind="validation walk")
+    report = build_report(labels_v, pred, class_map, kind="validation walk")
+    refit = ls.refit_with_validation and report.accuracy >= ls.min_validation_accuracy
+    if refit:  # a walk the model disagrees with may be mislabelled (a user on the wrong terrain): not data
+        if progress is not None:
+            progress(f"fitting the model on the training rounds and the validation walk, and its {cv}-fold report")
+        res = train_dataset(
+            dataset + validation, settings, class_map=class_map, cv=cv, metadata=metadata, kernel=kernel, drive=drive
+        )
+    res.validation = report
     res.choice = choice
     names = sorted(set(labels_v))
     v = {
@@ -140,6 +151,7 @@ def train_validated(
         "cycles_per_label": {n: labels_v.count(n) for n in names},
         "files": [str(f) for f in validation],
         "grid": choice.grid,
+        "fitted_on": "training rounds and validation walk" if refit else "training rounds",
     }
     res.model.metadata["validation"] = v
     res.model.metadata["card"] = build_card(res.model.metadata, settings, validation=v, drive=drive)

@@ -201,6 +201,10 @@ def test_sim_learn_command_runs_a_whole_session(tmp_path, capsys):
     assert view["validated"] == {"asphalt": 5, "grass": 5}
     # asphalt and grass are far apart: the validation walk holds, and the kernel chosen on it is reported
     assert view["validation_accuracy"] == 1.0 and view["svm_c"] in (1.0, 10.0, 100.0) and view["svm_gamma"]
+    # a walk that holds is data too: the model is fitted on the rounds and the walk (its card counts both)
+    card = view["result"]["card"]
+    assert card["fitted_on"] == "training rounds and validation walk"
+    assert card["cycles_per_terrain"] == {"asphalt": 15, "grass": 15} and card["n_cycles"] == 30
     assert len(list(out.glob("*.jsonl"))) == 4 and len(list((out / "validation").glob("*.jsonl"))) == 2
     assert main(["sim", "learn", "--terrains", "asphalt", "--out", str(tmp_path / "t")]) == 2  # one terrain: refused
     assert "terrains: need at least 2" in capsys.readouterr().err
@@ -268,7 +272,8 @@ def test_a_validation_walk_below_the_minimum_loads_the_model_only_when_confirmed
     card = rt.snapshot().terrain_model["card"]
     assert card["card"] == "stored" and card["validation_accuracy"] == acc
     stored = card_of(load_model(out / "terrain_model.skops"))
-    assert stored["cycles_per_terrain"] == {"asphalt": 6, "grass": 6}
+    assert stored["cycles_per_terrain"] == {"asphalt": 6, "grass": 6}  # a walk below the minimum is not data
+    assert stored["fitted_on"] == "training rounds"
     assert stored["validation_cycles_per_terrain"] == {"asphalt": 5, "grass": 5}
     assert (
         stored["robot"] == "sim:park-straight"
