@@ -66,6 +66,11 @@ def busy(status: dict[str, Any], *, loading_model: bool = False) -> str:
     return ""
 
 
+def fitted_on_walk(card: dict[str, Any] | None) -> bool:
+    """Whether a model's card says it was fitted on its validation walk too (learning.refit_with_validation)."""
+    return (card or {}).get("fitted_on") == "training rounds and validation walk"
+
+
 def model_markdown(status: dict[str, Any]) -> str:
     """The terrain model that classifies, for a person."""
     model = status.get("terrain_model")
@@ -82,11 +87,7 @@ def model_markdown(status: dict[str, Any]) -> str:
         text,
         f"- {card.get('n_cycles') or sum(per.values()) or '?'} training cycles"
         + (f" ({', '.join(f'{k} {v}' for k, v in per.items())})" if per else "")
-        + (
-            " of the rounds and the validation walk"
-            if card.get("fitted_on") == "training rounds and validation walk"
-            else ""
-        ),
+        + (" of the rounds and the validation walk" if fitted_on_walk(card) else ""),
         "- validation walk: "
         + (f"**{val:.1%}**" if val is not None else "none")
         + (f", gamma {card.get('svm_gamma')}, C {card.get('svm_c')}" if card.get("svm_c") is not None else ""),

@@ -15,7 +15,7 @@ import numpy as np
 from server.learning.session import world_terrains
 from server.runtime.interface import RuntimeInterface
 from server.runtime.snapshot import Snapshot
-from web.control_state import Enabled
+from web.control_state import Enabled, fitted_on_walk
 from web.controls import set_enabled
 
 #: The wizard's steps, in the order of their buttons, with what each does.
@@ -81,14 +81,9 @@ def learning_markdown(view: dict | None) -> str:
             f"- **validation walk {result['validation_accuracy']:.1%}** on {result['validation_cycles']} cycles "
             f"(minimum {view['min_validation_accuracy']:.0%}{': BELOW, confirm to load it' if low else ''}); "
             f"gamma {result['svm_gamma']}, C {result['svm_c']:g} chosen on it"
-            + ("; the model then fitted on the rounds and the walk" if refit(result) else "")
+            + ("; the model then fitted on the rounds and the walk" if fitted_on_walk(result.get("card")) else "")
         )
     return "\n".join(lines)
-
-
-def refit(result: dict) -> bool:
-    """Whether the session's model was fitted on its validation walk too (learning.refit_with_validation)."""
-    return (result.get("card") or {}).get("fitted_on") == "training rounds and validation walk"
 
 
 def png_pixels(path: str | Path) -> np.ndarray | None:
