@@ -30,6 +30,13 @@ Escape and realign steers on the same predictions, with two rules:
   ``inset_m`` into the road, by dead reckoning — and then turns the ``inset_deg`` along the border.
   Touch knows nothing of the road's width: ``inset_m`` is a fraction of the narrowest road's half
   width (0.75 m of a 1.5 m path);
+* **interrupted** — a border felt again before the turn back of the last escape is done (the
+  3-cycle window still holds border cycles on the first cycles back on the road, or the inset walks
+  onto the verge) starts a new escape from a heading that is not along the road: the turn back
+  still owed then (the realign's rest and the inset's turn back along the border) is carried into
+  the new escape's turn back, else the robot ends up that much off the road's direction (seen on
+  lid, seed 4, with a model trained on today's gait: the inset's 30° lost, the robot walked across
+  the road at 68° to the other verge);
 * **wrong side** — the side of the first border predictions can be wrong (a verge that feels like
   the other one, or Off before any side was felt: +1). An escape turned the wrong way walks deeper
   into the verge, where every foot is off and T_1 is Off. With ``wrong_side_cycles > 0``, once the
@@ -103,6 +110,7 @@ class BorderEscape:
         self.deep = 0  # classified Off cycles in a row since the escape turned its full angle
         self.reversed = False  # the escape's side was reversed (wrong side; once an escape)
         self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
+        self.carried = 0.0  # the turn back an escape interrupted was still owing when this one began [rad]
         self.inset_left = 0.0  # distance still to walk into the road [m] (INSET), or to come after REALIGN
         self.inset_turn = 0.0  # the turn back along the border owed once the inset is walked [rad]
         self.last_dt = 0.0
@@ -158,6 +166,7 @@ class BorderEscape:
         self.last_classified = here
         if t is not TerrainClass.ON:
             if self.state is not EscapeState.ESCAPE:
+                self.carried = self.owed + self.inset_turn if self.state is not EscapeState.ROAD else 0.0
                 self.state = EscapeState.ESCAPE
                 self.entry = _midpoint(before, here)
                 self.escaped = 0.0
@@ -199,7 +208,7 @@ class BorderEscape:
         if math.hypot(dx, dy) >= c.realign_baseline_m:
             turn = wrap(math.atan2(dy, dx) - self.heading)
         else:
-            turn = -c.realign_fraction * self.escaped
+            turn = self.carried - c.realign_fraction * self.escaped
         return max(-limit, min(limit, turn))
 
     def after_cycle(self, speed_m_s: float, turn_rad_s: float, dt: float, predicted: TerrainClass | str | None) -> None:

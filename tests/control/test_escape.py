@@ -220,3 +220,26 @@ def test_off_before_the_full_turn_or_broken_by_a_border_does_not_reverse() -> No
     for _ in range(10):
         never.update("Off")
     assert never.side == 1  # 0 = the rule off
+
+
+def test_an_escape_that_interrupts_the_turn_back_carries_what_was_still_owed() -> None:
+    # Off_left, 0.5 rad clockwise away; back on the road the realign owes +0.25 (half of it) and the
+    # inset 30 deg (0.5236 rad) into the road, walks 1 m and then owes +0.5236 back along the border.
+    e = BorderEscape(EscapeConfig(1.0, 180.0, 10.0, 0.5, 60.0, inset_m=0.5, inset_deg=30.0))
+    e.update("Off_left")
+    e.moved(0.1, -0.5, 1.0)
+    e.update("On")
+    assert e.owed == pytest.approx(0.25 - 0.5236, abs=1e-4) and e.inset_turn == pytest.approx(0.5236, abs=1e-4)
+    e.moved(0.1, e.owed, 1.0)
+    assert e.state is EscapeState.INSET
+    e.moved(0.1, 0.0, 1.0)
+    e.update("Off_left")  # the border again, 0.1 m into the inset: the 0.5236 back is still owed
+    e.moved(0.1, -0.4, 1.0)
+    e.update("On")  # half the new escape back, plus what the inset owed, then the inset again
+    assert e.owed == pytest.approx(0.5236 + 0.2 - 0.5236, abs=1e-4)
+    assert e.inset_turn == pytest.approx(0.5236, abs=1e-4)
+    e.moved(0.1, e.owed, 1.0)
+    e.moved(1.0, 0.0, 1.0)  # the inset walked
+    e.moved(0.1, e.owed, 1.0)  # and turned back along the border
+    assert e.state is EscapeState.ROAD
+    assert e.heading == pytest.approx(-0.5 + 0.25 - 0.4 + 0.2, abs=1e-4)  # half of each escape turned back
