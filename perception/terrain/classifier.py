@@ -34,6 +34,7 @@ from sklearn.svm import SVC
 
 from .classes import ClassMap, TerrainClass
 from .features import FEATURE_VERSION, N_FEATURES
+from .mirror import mirror_label, with_mirrored_borders
 from .report import ClassificationReport, build_report
 
 MODEL_FORMAT = "hexroad-terrain-model"
@@ -86,6 +87,13 @@ def make_pipeline(c: float = 10.0, gamma: str | float = "scale") -> Pipeline:
     )
 
 
+def fit_pipeline(x: np.ndarray, labels: np.ndarray, c: float, gamma: str | float, mirror: bool = False) -> Pipeline:
+    """The fitted pipeline; with ``mirror`` on the border cycles' mirror images too (perception/terrain/mirror.py)."""
+    if mirror:
+        x, labels = with_mirrored_borders(x, labels)
+    return make_pipeline(c, gamma).fit(x, labels)
+
+
 def validate_training_data(
     x: np.ndarray, labels: Sequence[str] | np.ndarray, min_per_class: int = MIN_CYCLES_PER_CLASS
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -121,20 +129,24 @@ def train(
     gamma: str | float = "scale",
     min_per_class: int = MIN_CYCLES_PER_CLASS,
     metadata: dict[str, Any] | None = None,
+    mirror: bool = False,
 ) -> TerrainModel:
-    """Fit scaler + SVC on per-cycle features x (n, 240) and sub-terrain labels (n,)."""
+    """Fit scaler + SVC on per-cycle features x (n, 240) and sub-terrain labels (n,); with ``mirror``
+    on the mirror images of the border cycles too (their labels in ``metadata["mirrored"]``)."""
     class_map = class_map or ClassMap()
     x, labels = validate_training_data(x, labels, min_per_class)
     class_map.map(np.unique(labels))  # every label must map: fail before fitting
-    pipe = make_pipeline(c, gamma).fit(x, labels)
+    pipe = fit_pipeline(x, labels, c, gamma, mirror)
     names, counts = np.unique(labels, return_counts=True)
-    meta = {
+    meta: dict[str, Any] = {
         "n_cycles": int(x.shape[0]),
         "cycles_per_label": {str(n): int(k) for n, k in zip(names, counts)},
         "svm_c": c,
         "svm_gamma": gamma,
         "class_weight": "balanced",
     }
+    if mirror:
+        meta["mirrored"] = sorted({mirror_label(str(n)) for n in names} - {str(n) for n in names})
     meta.update(metadata or {})
     return TerrainModel(pipe, class_map, FEATURE_VERSION, meta)
 
@@ -149,6 +161,7 @@ def cross_validate(
     gamma: str | float = "scale",
     seed: int = 0,
     min_per_class: int = MIN_CYCLES_PER_CLASS,
+    mirror: bool = False,
 ) -> ClassificationReport:
     """k-fold (stratified, shuffled by ``seed``) cross-validation report (seed: two-fold, Table 5.1).
 
@@ -160,7 +173,7 @@ def cross_validate(
     class_map.map(np.unique(labels))
     pred = np.empty(labels.shape[0], dtype=object)
     for tr, te in StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed).split(x, labels):
-        pred[te] = make_pipeline(c, gamma).fit(x[tr], labels[tr]).predict(x[te])
+        pred[te] = fit_pipeline(x[tr], labels[tr], c, gamma, mirror).predict(x[te])  # mirrors of the fold only
     return build_report(labels, pred.astype(str), class_map, kind=f"{folds}-fold cross-validation")
 
 
@@ -186,6 +199,7 @@ def select_kernel(
     class_map: ClassMap | None = None,
     min_per_class: int = MIN_CYCLES_PER_CLASS,
     progress: Any = None,
+    mirror: bool = False,
 ) -> KernelChoice:
     """Choose the RBF kernel's gamma and C on a separate validation walk (not by cross-validation
     within one walk, which prefers the narrowest kernel: docs/learning.md): fit on (x, labels) for
@@ -211,7 +225,7 @@ def select_kernel(
     for k, (g, c) in enumerate(pairs):
         if progress is not None:
             progress(k, len(pairs), g, c)
-        pred = make_pipeline(c, g).fit(x, labels).predict(x_val).astype(str)
+        pred = fit_pipeline(x, labels, c, g, mirror).predict(x_val).astype(str)
         acc = float(np.mean(np.asarray(class_map.map(pred)) == true_generic))
         sub = float(np.mean(pred == labels_val))
         grid.append({"gamma": g, "c": c, "accuracy": acc, "sub_accuracy": sub})

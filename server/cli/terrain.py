@@ -185,18 +185,19 @@ def run_info(args: argparse.Namespace) -> int:
 def run_kernels(args: argparse.Namespace) -> int:
     """learning.gamma_grid x learning.c_grid as the wizard scores it (classifier.select_kernel), and
     each pair's accuracy (generic class) on further datasets."""
-    from perception.terrain.classifier import make_pipeline, select_kernel
+    from perception.terrain.classifier import fit_pipeline, select_kernel
 
     settings = Settings.load(args.config)
     ls, hz = settings.learning, settings.terrain.resample_hz
     x, y, _ = load_features(args.dataset, hz)
     xv, yv, _ = load_features(args.validation, hz)
     cm = ClassMap()
-    choice = select_kernel(x, y, xv, yv, gammas=ls.gamma_grid, cs=ls.c_grid, class_map=cm)
+    mirror = settings.terrain.mirror_borders
+    choice = select_kernel(x, y, xv, yv, gammas=ls.gamma_grid, cs=ls.c_grid, class_map=cm, mirror=mirror)
     others = [(d, *load_features(d, hz)[:2]) for d in args.also]
     for row in choice.grid:
         if others:
-            model = make_pipeline(row["c"], row["gamma"]).fit(x, y)
+            model = fit_pipeline(x, np.asarray(y), row["c"], row["gamma"], mirror)
             row["also"] = {
                 d: float(np.mean(np.array(cm.map(model.predict(xo))) == np.array(cm.map(yo)))) for d, xo, yo in others
             }

@@ -167,6 +167,14 @@ class TerrainSettings(_Section):
     )
     cycles_per_prediction: int = Field(3, ge=1, le=100, description="Gait cycles combined for one prediction (§4.2.2)")
     svm_c: float = Field(10.0, gt=0, le=1e6, description="SVM regularisation C [-]")
+    mirror_borders: bool = Field(
+        False,
+        description=(
+            "Train on the mirror image (left and right legs swapped) of each border cycle whose other side was not "
+            "recorded, so that a border walked on one side is known on the other; off: measured no better on the "
+            "whole (perception/terrain/mirror.py, docs/touch.md) [-]"
+        ),
+    )
     svm_gamma: str | float = Field(
         "scale",
         description=(

@@ -11,7 +11,8 @@ Fields: ``terrains``, ``cycles_per_terrain`` (training), ``validation_cycles_per
 ``validation_accuracy`` (generic class, on the validation walk; None without one), ``cv_accuracy``,
 ``svm_gamma``/``svm_c`` (and whether they were ``chosen_on`` the validation walk), ``fitted_on``
 (the training rounds, or with ``learning.refit_with_validation`` the rounds and the walk: then the
-cycles per terrain count both), ``created_utc``,
+cycles per terrain count both), ``mirrored`` (the borders known only from the mirror images of
+recorded ones, ``terrain.mirror_borders``; None: not trained so), ``created_utc``,
 ``robot`` (``sim:<world>`` or ``real``), ``drive``, ``feature_version``, ``settings_sha256`` (of
 the whole settings, service secrets masked: the same settings give the same hash).
 """
@@ -66,6 +67,7 @@ def build_card(
         "svm_c": metadata.get("svm_c"),
         "chosen_on": "validation walk" if v else "settings (terrain.svm_gamma, terrain.svm_c)",
         "fitted_on": v.get("fitted_on", "training rounds"),
+        "mirrored": metadata.get("mirrored"),
         "created_utc": metadata.get("created_utc"),
         "robot": robot_of(list(metadata.get("worlds", []))),
         "drive": drive,
@@ -97,6 +99,7 @@ def card_of(model: TerrainModel) -> dict[str, Any]:
         "svm_c": meta.get("svm_c"),
         "chosen_on": None,
         "fitted_on": None,
+        "mirrored": meta.get("mirrored"),
         "created_utc": meta.get("created_utc"),
         "robot": robot_of(worlds) if worlds else None,
         "drive": learning.get("drive"),
@@ -130,6 +133,8 @@ def card_text(card: dict[str, Any]) -> str:
         f"kernel: gamma {card.get('svm_gamma')}, C {card.get('svm_c')}"
         + (f" (chosen on the {card['chosen_on']})" if card.get("chosen_on") == "validation walk" else ""),
         f"fitted on: {card.get('fitted_on') or '-'}",
+        "mirrored borders (the mirror images of recorded ones): "
+        + ("-" if card.get("mirrored") is None else ", ".join(card["mirrored"]) or "none new"),
         f"created: {card.get('created_utc') or '-'}",
         f"robot: {card.get('robot') or '-'}" + (f", drive {card['drive']}" if card.get("drive") else ""),
         f"feature version: {card.get('feature_version')}",

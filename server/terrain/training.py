@@ -70,7 +70,9 @@ def train_dataset(
     gamma, c = kernel if kernel is not None else (ts.svm_gamma, ts.svm_c)
     try:
         if cv:
-            report = cross_validate(x, labels, folds=cv, class_map=class_map, c=c, gamma=gamma, seed=seed)
+            report = cross_validate(
+                x, labels, folds=cv, class_map=class_map, c=c, gamma=gamma, seed=seed, mirror=ts.mirror_borders
+            )
         meta = {
             "dataset": str(dataset),
             "files": [str(f) for f in ds.files],
@@ -83,7 +85,7 @@ def train_dataset(
             "skipped_records": len(skipped),
             **(metadata or {}),
         }
-        model = train(x, labels, class_map=class_map, c=c, gamma=gamma, metadata=meta)
+        model = train(x, labels, class_map=class_map, c=c, gamma=gamma, metadata=meta, mirror=ts.mirror_borders)
     except TrainingError as e:
         hint = ""
         if "too few cycles" in str(e):
@@ -125,7 +127,15 @@ def train_validated(
 
     try:
         choice = select_kernel(
-            x, labels, xv, labels_v, gammas=ls.gamma_grid, cs=ls.c_grid, class_map=class_map, progress=said
+            x,
+            labels,
+            xv,
+            labels_v,
+            gammas=ls.gamma_grid,
+            cs=ls.c_grid,
+            class_map=class_map,
+            progress=said,
+            mirror=settings.terrain.mirror_borders,
         )
     except TrainingError as e:
         raise ValueError(f"validation: {e}") from None

@@ -39,8 +39,10 @@ def test_a_card_is_stored_in_the_model_file_and_read_back(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))  # written by one atomic rename, with the model
 
 
-def test_a_model_without_a_card_still_loads_and_says_what_it_knows():
-    shipped = card_of(load_model(default_model_path()))
+def test_a_model_without_a_card_still_loads_and_says_what_it_knows(tmp_path):
+    old = load_model(default_model_path())
+    old.metadata.pop("card", None)  # as the files written before models carried cards
+    shipped = card_of(load_model(save_model(old, tmp_path / "old.skops")))
     assert shipped["card"] == "derived" and shipped["validation_accuracy"] is None
     assert shipped["cycles_per_terrain"] and sum(shipped["cycles_per_terrain"].values()) == shipped["n_cycles"]
     assert shipped["robot"].startswith("sim:") and shipped["feature_version"] == FEATURE_VERSION
@@ -52,3 +54,16 @@ def test_the_settings_hash_names_the_settings():
     assert settings_hash(Settings()) == settings_hash(Settings())
     assert settings_hash(Settings(terrain={"svm_c": 3.0})) != settings_hash(Settings())
     assert robot_of(["real"]) == "real" and robot_of(["lab", "park-curved"]) == "sim:lab,park-curved"
+
+
+def test_the_card_names_the_borders_known_only_from_their_mirror_images():
+    rng = np.random.default_rng(1)
+    labels = ["asphalt"] * 6 + ["asphalt-grass"] * 6 + ["grass"] * 6
+    x = np.array([cycle_features(synthetic_cycle(lab, rng)) for lab in labels])
+    model = train(x, labels, mirror=True)
+    assert "grass-asphalt" in model.sub_labels and model.metadata["mirrored"] == ["grass-asphalt"]
+    card = build_card(model.metadata, Settings())
+    assert card["mirrored"] == ["grass-asphalt"] and card["cycles_per_terrain"]["asphalt-grass"] == 6
+    assert "mirrored borders (the mirror images of recorded ones): grass-asphalt" in card_text(card)
+    plain = build_card(train(x, labels).metadata, Settings())
+    assert plain["mirrored"] is None and "mirrored borders (the mirror images of recorded ones): -" in card_text(plain)
