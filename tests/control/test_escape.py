@@ -241,5 +241,5 @@ def test_an_escape_that_interrupts_the_turn_back_carries_what_was_still_owed() -
     e.moved(0.1, e.owed, 1.0)
     e.moved(1.0, 0.0, 1.0)  # the inset walked
     e.moved(0.1, e.owed, 1.0)  # and turned back along the border
-    assert e.state is EscapeState.ROAD
+    assert EscapeState(e.state) is EscapeState.ROAD  # (mypy narrowed e.state to INSET above)
     assert e.heading == pytest.approx(-0.5 + 0.25 - 0.4 + 0.2, abs=1e-4)  # half of each escape turned back
