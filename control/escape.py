@@ -30,9 +30,9 @@ Escape and realign steers on the same predictions, with two rules:
   ``inset_m`` into the road, by dead reckoning — and then turns the ``inset_deg`` along the border.
   Touch knows nothing of the road's width: ``inset_m`` is a fraction of the narrowest road's half
   width (0.75 m of a 1.5 m path);
-* **interrupted** — a border felt again before the turn back of the last escape is done (the
-  3-cycle window still holds border cycles on the first cycles back on the road, or the inset walks
-  onto the verge) starts a new escape from a heading that is not along the road: the turn back
+* **interrupted** — a border felt again before the turn back of the last escape is done (a
+  window of several cycles, the seed's 3, still holds border cycles on the first cycles back on the
+  road, or the inset walks onto the verge) starts a new escape from a heading that is not along the road: the turn back
   still owed then (the realign's rest and the inset's turn back along the border) is carried into
   the new escape's turn back, else the robot ends up that much off the road's direction (seen on
   lid, seed 4, with a model trained on today's gait: the inset's 30° lost, the robot walked across
@@ -45,8 +45,8 @@ Escape and realign steers on the same predictions, with two rules:
   border was felt at, to ``escape_max_deg`` on the other side of it. An escape turned the right
   way but short of a steep approach stays astride the verge, feeling a border side, not Off.
 
-Where the classification is late (the 3-cycle window), p_in lies inside the verge and p_out inside
-the road, so the estimated direction leans away from the verge: a bias to the safe side.
+Where the classification is late (a cycle's lag, or the seed's 3-cycle window), p_in lies inside
+the verge and p_out inside the road, so the estimated direction leans away from the verge: a bias to the safe side.
 ``escape_turn = 0`` switches the rules off: the seed's law steers alone.
 
 Pure state machine: call :meth:`BorderEscape.moved` after every gait cycle with its commanded

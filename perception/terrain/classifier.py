@@ -8,10 +8,11 @@ compact: Off merges grass and dirt, which lie far apart in feature space. Confus
 sub-terrains of the same generic class (asphalt-dirt vs asphalt-grass) cost nothing for road
 following and show only in the per-sub-terrain matrix.
 
-One sample = the features of one gait cycle; the runtime classifies the mean of the last 3
-classified cycles (``features.combine_cycles``), training and cross-validation use single cycles as
-the seed's Table 5.1 does. SVC uses ``class_weight="balanced"`` so that a rarely recorded border
-is not sacrificed to the road (every generic recall must reach 90 %).
+One sample = the features of one gait cycle; the runtime classifies the mean of the last
+``terrain.cycles_per_prediction`` classified cycles (``features.combine_cycles``), training and
+cross-validation use single cycles as the seed's Table 5.1 does. SVC uses
+``class_weight="balanced"`` so that a rarely recorded border is not sacrificed to the road (every
+generic recall must reach 90 %).
 
 A model is a :class:`TerrainModel`: the fitted scaler + SVC pipeline, the class map, the
 FEATURE_VERSION it was trained on and training metadata. :func:`dumps` / :func:`loads` turn it into
@@ -74,7 +75,7 @@ class TerrainModel:
         return self.class_map.map(self.predict_sub(x))
 
     def predict_one(self, x: np.ndarray) -> TerrainClass:
-        """Generic class of one feature vector (240,), e.g. ``combine_cycles`` of the last 3."""
+        """Generic class of one feature vector (240,), e.g. ``combine_cycles`` of the last k."""
         scaler: StandardScaler = self.pipeline.named_steps["scaler"]
         svm: SVC = self.pipeline.named_steps["svm"]
         z = (np.asarray(x, dtype=float).reshape(1, -1) - scaler.mean_) / scaler.scale_

@@ -34,15 +34,17 @@ Feature order (``feature_names()``): index = (joint * 8 + phase) * 5 + stat, joi
 FRONT_LEG_JOINTS order (LF coxa, LF femur, LF tibia, RF coxa, RF femur, RF tibia), phase in PHASES
 order, stat in STATS order. Standard deviation is the population one (ddof = 0).
 
-Three cycles per prediction (§4.2.2, "classified from data gathered in the last 3 gait cycles"):
-:func:`combine_cycles` takes the element-wise **mean** of the 240-feature vectors of the last 3
-classified (straight) cycles. Why the mean and not the concatenation (720 features): the seed's
-classifier and its Table 5.1 work on per-cycle 240-feature vectors, so the model is trained on
-single cycles and the mean is an unbiased, √3-less-noisy estimate of the same vector; the same model
-then also answers with 1 or 2 cycles (start-up, after turning steps that are not classified,
-§4.2.3); and a concatenation would need 3-cycle training sequences of every ordered combination of
-terrains (a border being crossed mid-window), tripling the data collection. The cost is a lag: a
-change of terrain shows fully only after 3 cycles, which is the seed's own lag.
+Cycles per prediction (§4.2.2, "classified from data gathered in the last 3 gait cycles"):
+:func:`combine_cycles` takes the element-wise **mean** of the 240-feature vectors of the last k
+classified (straight) cycles, k = ``terrain.cycles_per_prediction``: the seed's 3
+(configs/seed.toml) or the default 1, which feels a border two cycles sooner (measured in
+docs/touch.md). Why the mean and not the concatenation (720 features): the seed's classifier and its
+Table 5.1 work on per-cycle 240-feature vectors, so the model is trained on single cycles and the
+mean is an unbiased, √3-less-noisy estimate of the same vector; the same model then also answers
+with 1 or 2 cycles (start-up, after turning steps that are not classified, §4.2.3); and a
+concatenation would need 3-cycle training sequences of every ordered combination of terrains (a
+border being crossed mid-window), tripling the data collection. The cost is a lag: a change of
+terrain shows fully only after k cycles (the seed's own lag with k = 3).
 """
 
 from __future__ import annotations
@@ -223,9 +225,9 @@ def _servo_name(k: int) -> str:
 
 
 def combine_cycles(per_cycle: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
-    """One feature vector from the last k (≤ 3) cycles' vectors: their element-wise mean.
+    """One feature vector from the last k cycles' vectors: their element-wise mean.
 
-    See the module docstring for why the mean (not the concatenation) of §4.2.2's 3 cycles.
+    See the module docstring for why the mean (not the concatenation) of §4.2.2's cycles.
     """
     x = np.asarray(per_cycle, dtype=float)
     if x.ndim == 1:
@@ -236,14 +238,14 @@ def combine_cycles(per_cycle: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
 
 
 class CycleWindow:
-    """The feature vectors of the last ``size`` classified cycles (§4.2.2: 3).
+    """The feature vectors of the last ``size`` classified cycles (§4.2.2: 3; the default 1).
 
     Push only cycles that are classified (straight steps, §4.2.3); ``ready`` once ``min_cycles``
     are in (until then the terrain is taken as On, §5.4). ``clear()`` after a jump in the data
     (e.g. the robot was carried).
     """
 
-    def __init__(self, size: int = 3, min_cycles: int | None = None) -> None:
+    def __init__(self, size: int = 1, min_cycles: int | None = None) -> None:
         if size < 1:
             raise ValueError("CycleWindow size must be >= 1")
         self.size = size

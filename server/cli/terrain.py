@@ -224,7 +224,8 @@ def run_bench(args: argparse.Namespace) -> int:
         x = [cycle_features(synthetic_cycle(lab, rng, bus_hz=args.bus_hz)) for lab in labels for _ in range(40)]
         model = fit(np.array(x), [lab for lab in labels for _ in range(40)])
     cycles = [synthetic_cycle(labels[i % len(labels)], rng, index=i, bus_hz=args.bus_hz) for i in range(args.cycles)]
-    window = CycleWindow(3)
+    k = Settings.load(args.config).terrain.cycles_per_prediction
+    window = CycleWindow(k, min_cycles=1)  # as the runtime's gait loop (server/runtime/loops.py)
     feat, pred, total = [], [], []
     for c in cycles:
         t0 = time.perf_counter()
@@ -249,6 +250,7 @@ def run_bench(args: argparse.Namespace) -> int:
         "cycles": args.cycles,
         "samples_per_cycle": round(samples, 1),
         "bus_hz": args.bus_hz,
+        "cycles_per_prediction": k,
         "support_vectors": int(model.pipeline.named_steps["svm"].support_vectors_.shape[0]),
         "features_ms": ms(feat),
         "predict_ms": ms(pred),

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from server.config.settings import Settings
+from server.terrain.stations import CROSSINGS, STATIONS, check_stations
 
 
 def register_collect(tsub: argparse._SubParsersAction) -> None:
@@ -42,6 +43,12 @@ def register_collect(tsub: argparse._SubParsersAction) -> None:
         default=0,
         help="classified cycles of each placement not to record, after its first step (never recorded)",
     )
+    c.add_argument(
+        "--stations",
+        default=",".join(STATIONS),
+        help=f"comma-separated stations visited round-robin (default: {','.join(STATIONS)}; also "
+        f"{','.join(CROSSINGS)}: border crossings at 15-45 deg)",
+    )
     c.add_argument("--purity", type=float, default=1.0, help="fraction of a cycle's ticks that must agree on the label")
     c.add_argument("--session", help="dataset file name without .jsonl (default: <world>-<UTC time>-<pid>)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -56,6 +63,10 @@ def run_collect(args: argparse.Namespace) -> int:
     from server.terrain.collect import collect
 
     settings = Settings.load(args.config)
+    try:  # before the world is loaded and the simulator started
+        stations = check_stations([s.strip() for s in args.stations.split(",") if s.strip()])
+    except ValueError as e:
+        raise ValueError(f"terrain collect --{e}") from None
     world = load_world(args.world)
     bar = tqdm(total=args.cycles, unit="cycle", desc=f"collect {world.name}", file=sys.stderr, disable=args.no_progress)
 
@@ -74,6 +85,7 @@ def run_collect(args: argparse.Namespace) -> int:
             warmup_cycles=args.warmup_cycles,
             turn_mix=args.turn_mix,
             purity=args.purity,
+            stations=stations,
             session=args.session,
             progress=progress,
         )

@@ -2,9 +2,10 @@
 
 ``bench terrain-model [--data DIR] [--out MODEL] [--workers N] [--address ray://...] [--json]``
 collects the recipe's sessions (server/terrain/rebuild.py: the four shipped worlds x seeds 1, 2, 3,
-5, 1000 cycles) into DIR on Ray, skipping the sessions already there, then trains with the two-fold
-CV and writes MODEL (default results/terrain_default.skops; ``--out server/models/terrain_default.skops``
-ships it). Prints the CV accuracy and per-class recall the README quotes.
+5 and a border-crossings session each, 1240 cycles) into DIR on Ray, skipping the sessions already
+there, then trains with the two-fold CV and writes MODEL (default results/terrain_default.skops;
+``--out server/models/terrain_default.skops`` ships it). Prints the CV accuracy and per-class recall
+the README quotes.
 """
 
 from __future__ import annotations

@@ -165,7 +165,13 @@ class TerrainSettings(_Section):
     resample_hz: float = Field(
         100.0, gt=0, le=10_000, description="Resampling rate of the position errors [Hz] (§2.2.3)"
     )
-    cycles_per_prediction: int = Field(3, ge=1, le=100, description="Gait cycles combined for one prediction (§4.2.2)")
+    cycles_per_prediction: int = Field(
+        1,
+        ge=1,
+        le=100,
+        description="Gait cycles combined for one prediction; the seed's 3 lags a border by two cycles "
+        "(measured worse, docs/touch.md) [cycles] (§4.2.2)",
+    )
     svm_c: float = Field(10.0, gt=0, le=1e6, description="SVM regularisation C [-]")
     mirror_borders: bool = Field(
         False,

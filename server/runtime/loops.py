@@ -2,8 +2,9 @@
 
 - gait, at ``gait.tick_hz``: read the servos the gait needs, step the gait, send the goals in one
   sync write; in the simulator it also steps the physics. When a gait cycle ends it is classified
-  (features of §2.2.3, the SVM over the last 3 cycles), the tactile controller is stepped
-  (Eq. 4.3-4.8), the fusion switch decides who steers (§4.4), and the next cycle's command is set.
+  (features of §2.2.3, the SVM over the last ``terrain.cycles_per_prediction`` cycles), the tactile
+  controller is stepped (Eq. 4.3-4.8), the fusion switch decides who steers (§4.4), and the next
+  cycle's command is set.
 - vision, at ``camera.fps``: the newest frame → road mask → path → (ω, v) and image quality q
   (§4.3, §4.4.1); q and the terrain indicators update the fusion switch. Nothing is judged before
   the camera's first frame; a camera that then stops delivering for ``camera.timeout_s`` gives q = 0.

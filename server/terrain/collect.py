@@ -15,7 +15,19 @@ station        where the body centre is put               expected sub-terrain (
 ``left_off``   astride the left border: left legs on the   ``<left verge>-<road>``     (Off_left)
                verge, right legs on the road
 ``right_off``  astride the right border                    ``<road>-<right verge>``   (Off_right)
+``left_cross``  on the road just inside the left border,   whatever the feet stand on: ``asphalt``,
+               heading 15-45° toward the verge, or on the  ``<left verge>-<road>``, ``<left verge>``
+               verge just outside it, heading as much
+               back toward the road
+``right_cross`` the same at the right border
 =============  =========================================  ==========================================
+
+The crossings (``stations.CROSSINGS``) are not among the default stations: the seed trained on
+straight walks along each terrain, while the closed loop crosses a border at an angle (a drift off
+at a bend, an escape's turn, the turn back onto the road), and a cycle of such a crossing is what
+the runtime classifies when it matters most. ``bench terrain-model`` adds one crossings session per
+world (server/terrain/rebuild.py); ``terrain collect --stations left_cross,right_cross`` records
+them alone (a held-out set of crossings).
 
 Stations are visited round-robin, each time at a random arc length along the road (away from its
 ends), a random lateral offset within the station's band and a random heading relative to the
@@ -32,7 +44,10 @@ simulator's ``sub_terrain`` (left-right majority of the feet, Table 5.1 naming).
   over the border but the front and rear ones on the road is labelled ``asphalt`` by the feet's
   majority yet is ``Off_left`` by Eq. 4.1 — such a cycle is ambiguous and skipped;
 * the two front feet, whose servos give the features (§2.2.3), stand on the terrains the label
-  names (LF on the left name, RF on the right).
+  names (LF on the left name, RF on the right) — except at the crossings: a middle foot over a
+  raised verge tilts the body and changes the front legs' loads (measured on park-gravel: such
+  cycles read as Off by a model that never saw them), and Eq. 4.1's class is what the runtime
+  must answer there.
 
 Turning steps (§4.2.3). While the tactile controller acts, turning cycles alternate with straight
 ones and only the straight ones are classified; a straight cycle right after a turn starts from a
@@ -48,8 +63,7 @@ walk straight throughout.
 
 Recorded are the cycles the runtime classifies: not the turning steps, and not the first cycle
 after the standstill at each station (a transient from the standing stance, which the runtime never
-classifies; the shipped model's datasets, collected before, had it as extra data). ``warmup_cycles``
-more classified cycles at the start of each episode may be left out.
+classifies). ``warmup_cycles`` more classified cycles at the start of each episode may be left out.
 
 Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps; first
 steps; warm-up) are counted per reason, never written.
@@ -71,7 +85,7 @@ from perception.terrain.classes import ClassMap
 from server.config.settings import Settings
 from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
-from server.terrain.stations import STATIONS, draw_station, station_pose
+from server.terrain.stations import CROSSINGS, STATIONS, check_stations, draw_station, station_pose
 
 
 @dataclass
@@ -104,9 +118,9 @@ class _TickRecorder:
     def add(self, gt) -> None:
         self.keys.append((gt.sub_terrain, gt.terrain_class, gt.foot_terrain[0], gt.foot_terrain[3]))
 
-    def judge(self, class_map: ClassMap, purity: float) -> tuple[str | None, str]:
+    def judge(self, class_map: ClassMap, purity: float, front_feet: bool = True) -> tuple[str | None, str]:
         """(label or None, reason). The label is kept when ``purity`` of the ticks agree on
-        sub-terrain and class, the class is the label's, and the front feet match it."""
+        sub-terrain and class, the class is the label's, and (``front_feet``) the front feet match it."""
         keys, self.keys = self.keys, []
         if not keys:
             return None, "no ticks"
@@ -121,7 +135,7 @@ class _TickRecorder:
             return None, "class disagrees with label"
         left, _, right = sub.partition("-")
         right = right or left
-        if (lf, rf) != (left, right):
+        if front_feet and (lf, rf) != (left, right):
             return None, "front feet not on the labelled terrains"
         return sub, "ok"
 
@@ -186,7 +200,7 @@ class _Collector:
         rec = _TickRecorder()
         for gt in ev.truth:
             rec.add(gt)
-        label, reason = rec.judge(self.class_map, self.purity)
+        label, reason = rec.judge(self.class_map, self.purity, front_feet=self.station.name not in CROSSINGS)
         cycle = ev.cycle
         turned = abs(cycle.turn_rad_s) > self.threshold  # a turning step of the alternation (§4.2.3)
         n_new = 0
@@ -267,6 +281,7 @@ def collect(
         raise ValueError(f"turn_mix must be in [0, 1], got {turn_mix}")
     if not 0.5 < purity <= 1.0:
         raise ValueError(f"purity must be in (0.5, 1], got {purity}")
+    stations = check_stations(stations)
     settings = settings or Settings()
     class_map = class_map or ClassMap(road=frozenset({world.road_terrain}))
     rt = Runtime.for_sim(world, settings, lockstep=True, seed=seed, camera=False)

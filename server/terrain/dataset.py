@@ -197,8 +197,8 @@ def quantize_support_vectors(model: TerrainModel, bits: int) -> TerrainModel:
     The support vectors live in the scaler's standardised units (σ = 1), so 8 bits is a grid of
     0.004 σ, far below the cycle-to-cycle spread of any feature. The values stay float64 (libsvm
     needs them so), but their low mantissa bits become zero and the skops zip deflates them to
-    ~30 %: the shipped model (≈ 520 support vectors × 240 features) shrinks from ~970 KB to
-    ~290 KB with every training prediction unchanged (docs/touch.md). Recorded in the metadata.
+    under a quarter: the shipped model (976 support vectors × 240 features, ~1.9 MB as float64) is
+    430 KB at the recipe's 6 bits (docs/touch.md). Recorded in the metadata.
     """
     if not 1 <= bits <= 30:
         raise ValueError(f"quantize bits must be in 1..30, got {bits}")

@@ -1,7 +1,8 @@
 """`hexroad bench terrain-model`: the shipped terrain model rebuilt from nothing (§5.2, Table 5.1).
 
 The recipe (docs/touch.md "The shipped model"): every shipped world walked by the collector with
-four seeds (1, 2, 3, 5) for 50, 100, 60 and 40 labelled cycles — 1000 gait cycles — then the SVM
+four seeds (1, 2, 3, 5) for 50, 100, 60 and 40 labelled cycles, and its border crossings at
+15-45° (server/terrain/collect.py) with seed 7 for 60 — 1240 gait cycles — then the SVM
 trained on all of them with a two-fold cross-validation (the seed's protocol) and its support
 vectors quantised to 6 bits. Each collection session is an independent lockstep run, so the
 sessions run as Ray tasks (local by default, a cluster by address, as `bench roads`); a task returns
@@ -24,6 +25,8 @@ from server.config.settings import Settings
 
 #: (seed, labelled cycles) of each world's sessions: 250 cycles a world.
 RECIPE: tuple[tuple[int, int], ...] = ((1, 50), (2, 100), (3, 60), (5, 40))
+#: (seed, labelled cycles) of each world's border-crossing session (stations.CROSSINGS).
+CROSSING_RECIPE: tuple[tuple[int, int], ...] = ((7, 60),)
 #: The worlds of the shipped model (every shipped world).
 WORLDS: tuple[str, ...] = ("park-straight", "park-curved", "park-gravel", "lab")
 QUANTIZE_BITS = 6
@@ -34,15 +37,21 @@ class Session:
     world: str
     seed: int
     cycles: int
+    crossings: bool = False  # walk the border crossings (stations.CROSSINGS), not the default stations
 
     @property
     def name(self) -> str:
-        return f"{self.world}-seed{self.seed}"
+        return f"{self.world}-{'crossings-' if self.crossings else ''}seed{self.seed}"
 
 
-def sessions(worlds: tuple[str, ...] = WORLDS, recipe: tuple[tuple[int, int], ...] = RECIPE) -> list[Session]:
+def sessions(
+    worlds: tuple[str, ...] = WORLDS,
+    recipe: tuple[tuple[int, int], ...] = RECIPE,
+    crossing_recipe: tuple[tuple[int, int], ...] = CROSSING_RECIPE,
+) -> list[Session]:
     """Every collection session of the recipe, world by world."""
-    return [Session(w, seed, n) for w in worlds for seed, n in recipe]
+    plain = [Session(w, seed, n) for w in worlds for seed, n in recipe]
+    return plain + [Session(w, seed, n, crossings=True) for w in worlds for seed, n in crossing_recipe]
 
 
 def collect_session(session: Session, settings_dump: dict[str, Any]) -> tuple[str, bytes, dict[str, Any]]:
@@ -50,6 +59,7 @@ def collect_session(session: Session, settings_dump: dict[str, Any]) -> tuple[st
     os.environ.setdefault("MUJOCO_GL", "egl")
     from server.robot.sim.world import load_world
     from server.terrain.collect import collect
+    from server.terrain.stations import CROSSINGS, STATIONS
 
     with tempfile.TemporaryDirectory(prefix="hexroad-collect-") as tmp:
         path, stats = collect(
@@ -59,6 +69,7 @@ def collect_session(session: Session, settings_dump: dict[str, Any]) -> tuple[st
             seed=session.seed,
             settings=Settings(**settings_dump),
             session=session.name,
+            stations=CROSSINGS if session.crossings else STATIONS,
         )
         return session.name, Path(path).read_bytes(), stats.to_dict()
 

@@ -16,6 +16,24 @@ FRONT_HALF_SPAN_M = 0.061 + 0.15 * np.sin(np.deg2rad(45.0))  # 0.167
 MIDDLE_HALF_SPAN_M = 0.103 + 0.15  # 0.253
 
 STATIONS: tuple[str, ...] = ("road", "left", "right", "left_off", "right_off")
+#: Border crossings at an angle: what the closed loop walks when it drifts off the road or escapes
+#: back onto it (collect.py's docstring). Not among the default stations.
+CROSSINGS: tuple[str, ...] = ("left_cross", "right_cross")
+#: The crossing's heading to the road's direction [deg] (a drift off at a bend, an escape's turn).
+CROSS_HEADING_DEG = (15.0, 45.0)
+#: Every station :func:`draw_station` knows.
+KNOWN_STATIONS: tuple[str, ...] = STATIONS + CROSSINGS
+
+
+def check_stations(stations: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The stations as a tuple; ValueError naming the unknown ones (or none given)."""
+    picked = tuple(stations)
+    unknown = sorted(set(picked) - set(KNOWN_STATIONS))
+    if not picked or unknown:
+        raise ValueError(
+            f"stations: unknown {', '.join(unknown) or '(none given)'} (known: {', '.join(KNOWN_STATIONS)})"
+        )
+    return picked
 
 
 @dataclass(frozen=True)
@@ -67,4 +85,12 @@ def draw_station(world, name: str, rng: np.random.Generator, walk_m: float) -> S
         sign = 1.0 if name == "left_off" else -1.0
         lat = hw + float(rng.uniform(-0.09, 0.09))
         return Station(name, arc, sign * lat, float(rng.uniform(-6, 6)))
-    raise ValueError(f"unknown station {name!r} (known: {', '.join(STATIONS)})")
+    if name in CROSSINGS:
+        # Half walk out over the border (from just inside the road), half back onto the road (from
+        # just outside it), at 15-45° to the road: the episode's cycles go On -> border -> Off or back.
+        sign = 1.0 if name == "left_cross" else -1.0
+        outward = bool(rng.random() < 0.5)
+        lat = hw + (float(rng.uniform(-0.35, 0.1)) if outward else float(rng.uniform(-0.1, 0.35)))
+        angle = float(rng.uniform(*CROSS_HEADING_DEG))
+        return Station(name, arc, sign * lat, sign * angle if outward else -sign * angle)
+    raise ValueError(f"unknown station {name!r} (known: {', '.join(KNOWN_STATIONS)})")

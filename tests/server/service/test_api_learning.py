@@ -83,7 +83,8 @@ def test_accept_is_refused_out_of_review_and_the_model_in_use_shows_its_card(cli
     r = client.post("/api/learning/start", json={"terrains": ["asphalt", "grass"], "validation_cycles": -1})
     assert r.status_code == 422 and r.json()["detail"].startswith("validation_cycles:")
     card = client.get("/api/terrain-model").json()["card"]
-    assert card["card"] == "derived" and card["terrains"]  # the shipped model: no card in its file
+    # the shipped model (bench terrain-model since 834950b) carries the card it was written with
+    assert card["card"] == "stored" and card["n_cycles"] == 1240 and "asphalt" in card["terrains"]
 
 
 def test_extend_and_merge_name_directories_under_the_learning_root(client, tmp_path):

@@ -6,6 +6,7 @@ import pytest
 
 from server.config.settings import Settings
 from server.terrain.rebuild import (
+    CROSSING_RECIPE,
     RECIPE,
     WORLDS,
     Session,
@@ -19,14 +20,19 @@ from server.terrain.rebuild import (
 pytestmark = pytest.mark.xdist_group("ray")  # one local Ray at a time
 
 
-def test_the_recipe_is_the_shipped_models_1000_cycles_over_its_four_training_worlds():
+def test_the_recipe_is_the_shipped_models_1240_cycles_over_its_four_training_worlds():
     from server.robot.sim.world import WORLDS_DIR
+    from server.terrain.dataset import default_model_path, load_model
 
-    assert sum(n for _, n in RECIPE) * len(WORLDS) == 1000
+    assert sum(n for _, n in RECIPE + CROSSING_RECIPE) * len(WORLDS) == 1240
     # the shipped model's worlds; the suite's later worlds (park-bend-left, ...) are held out of it
     assert set(WORLDS) == {"lab", "park-straight", "park-curved", "park-gravel"}
     assert set(WORLDS) <= {p.stem for p in WORLDS_DIR.glob("*.toml")}
-    assert len({s.name for s in sessions()}) == len(WORLDS) * len(RECIPE)
+    names = [s.name for s in sessions()]
+    assert len(set(names)) == len(WORLDS) * (len(RECIPE) + len(CROSSING_RECIPE))
+    assert sum(s.crossings for s in sessions()) == len(WORLDS) * len(CROSSING_RECIPE)
+    assert "park-gravel-crossings-seed7" in names and "park-gravel-seed7" not in names
+    assert load_model(default_model_path()).metadata["n_cycles"] == 1240  # the shipped model is this recipe's
 
 
 def test_a_session_collected_on_ray_equals_the_same_session_collected_here_and_is_not_collected_again(

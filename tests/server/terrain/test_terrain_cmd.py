@@ -94,3 +94,9 @@ def test_bench_terrain(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["cycles"] == 10 and out["target_ms"] == 2.0
     assert out["features_ms"]["median"] > 0 and out["predict_ms"]["median"] > 0
+    assert out["cycles_per_prediction"] == 1  # the runtime's window, as the settings give it
+
+
+def test_bench_terrain_times_the_seeds_three_cycle_window_under_its_config(capsys):
+    assert main(["--config", "seed.toml", "bench", "terrain", "--cycles", "4", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["cycles_per_prediction"] == 3

@@ -13,6 +13,8 @@ from server.robot.sim.world import load_world
 from server.terrain.collect import _TickRecorder
 from server.terrain.dataset import read_dataset
 from server.terrain.stations import (
+    CROSS_HEADING_DEG,
+    CROSSINGS,
     FRONT_HALF_SPAN_M,
     MIDDLE_HALF_SPAN_M,
     STATIONS,
@@ -56,6 +58,16 @@ def test_transitional_and_ambiguous_cycles_are_skipped():
     assert judge([]) == (None, "no ticks")
 
 
+def test_a_crossing_keeps_the_class_of_eq_4_1_whatever_the_front_feet_stand_on():
+    # crossing a raised verge at an angle: the middle left foot is on the gravel, the front ones not yet
+    crossing = [tick("gravel-asphalt", "Off_left", "asphalt", "asphalt")] * 10
+    r = _TickRecorder()
+    for t in crossing:
+        r.add(t)
+    assert r.judge(ClassMap(road=frozenset({"asphalt"})), 1.0, front_feet=False) == ("gravel-asphalt", "ok")
+    assert judge(crossing) == (None, "front feet not on the labelled terrains")  # the default stations' rule
+
+
 def test_stations_put_the_feet_where_their_name_says():
     world = load_world("park-straight")
     rng = np.random.default_rng(0)
@@ -72,6 +84,29 @@ def test_stations_put_the_feet_where_their_name_says():
         assert 1.0 <= lo.arc_m <= world.length_m - 2.0 and abs(lo.heading_deg) <= 6
     with pytest.raises(ValueError, match="unknown station"):
         draw_station(world, "ditch", rng, 1.0)
+
+
+def test_crossings_head_over_the_border_from_either_side():
+    world = load_world("park-straight")
+    rng = np.random.default_rng(1)
+    hw = world.half_width
+    lo, hi = CROSS_HEADING_DEG
+    for name, sign in zip(CROSSINGS, (1.0, -1.0)):
+        outs = backs = 0
+        for _ in range(60):
+            st = draw_station(world, name, rng, 1.0)
+            inside = sign * st.lateral_m < hw
+            toward_verge = sign * st.heading_deg > 0
+            assert lo <= abs(st.heading_deg) <= hi
+            assert abs(sign * st.lateral_m - hw) <= 0.35 + 1e-9  # within reach of the border
+            # from inside the road it heads out over the border, from the verge back in (or it is astride)
+            if sign * st.lateral_m < hw - 0.1:
+                assert toward_verge
+            if sign * st.lateral_m > hw + 0.1:
+                assert not toward_verge
+            outs += toward_verge and inside
+            backs += (not toward_verge) and not inside
+        assert outs > 10 and backs > 10, (name, outs, backs)
 
 
 def test_station_pose_follows_a_curved_road():
@@ -158,3 +193,41 @@ def test_collect_refuses_bad_arguments(tmp_path, capsys):
     assert "unknown world 'nowhere'" in capsys.readouterr().err
     assert main(["terrain", "collect", "--cycles", "0", "--out", str(tmp_path), "--no-progress"]) == 2
     assert "--cycles must be >= 1" in capsys.readouterr().err
+
+
+def test_collect_refuses_an_unknown_station_before_walking(tmp_path, capsys):
+    out = tmp_path / "ds"
+    args = ["terrain", "collect", "--cycles", "5", "--out", str(out), "--stations", "left_cross,ditch"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--stations: unknown ditch" in err and "right_cross" in err
+    assert not out.exists()  # nothing recorded, no empty dataset file
+
+
+def test_collect_itself_refuses_unknown_or_no_stations_before_the_simulator_starts(tmp_path):
+    from server.terrain.collect import collect
+
+    world = load_world("lab")
+    with pytest.raises(ValueError, match=r"unknown ditch \(known: road, .*right_cross\)"):
+        collect(world, 3, tmp_path / "a", stations=("road", "ditch"))
+    with pytest.raises(ValueError, match=r"unknown \(none given\)"):
+        collect(world, 3, tmp_path / "b", stations=())
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow
+def test_a_crossings_session_walks_the_left_border_and_labels_what_the_feet_stand_on(tmp_path):
+    """Left crossings on park-gravel (≈ 10-20 s): every cycle labelled by ground truth, left side only."""
+    from server.terrain.collect import collect
+
+    world = load_world("park-gravel")
+    path, stats = collect(world, 8, tmp_path, seed=9, stations=("left_cross",), session="x")
+    ds = read_dataset(path)
+    assert len(ds.records) == 8 == sum(stats.kept.values())
+    park = ClassMap(road=frozenset({"asphalt"}))
+    for rec in ds.records:
+        assert rec.meta["station"] == "left_cross"
+        assert rec.label == rec.meta["sub_terrain"] and rec.meta["true_class"] == park.generic(rec.label)
+        # the left verge (gravel) or its border or the road: never the right side's grass
+        assert rec.label in {"asphalt", "gravel", "gravel-asphalt"}
+    assert {rec.label for rec in ds.records} - {"asphalt"}, "the crossings never reached the verge"

@@ -20,7 +20,7 @@ FRESH_SEED = 2024
 def test_default_model_is_shipped_small_and_loads():
     path = default_model_path()
     assert path.name == "terrain_default.skops" and path.exists()
-    assert path.stat().st_size < 400_000  # a few hundred KB at most
+    assert path.stat().st_size < 500_000  # a few hundred KB at most (1240 cycles: 430 KB)
     model = load_model(path)
     assert model.feature_version == FEATURE_VERSION
     assert {"asphalt", "wood"} <= model.class_map.road
