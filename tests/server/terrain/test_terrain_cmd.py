@@ -97,6 +97,9 @@ def test_bench_terrain(capsys):
     assert out["cycles_per_prediction"] == 1  # the runtime's window, as the settings give it
 
 
-def test_bench_terrain_times_the_seeds_three_cycle_window_under_its_config(capsys):
+def test_bench_terrain_times_the_seeds_three_cycle_window_under_its_config(capsys, monkeypatch):
+    # main() sets HEXROAD_CONFIG for the process (its Ray workers read it): unset again after the test
+    monkeypatch.setenv("HEXROAD_CONFIG", "")
+    monkeypatch.delenv("HEXROAD_CONFIG")
     assert main(["--config", "seed.toml", "bench", "terrain", "--cycles", "4", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["cycles_per_prediction"] == 3
