@@ -43,7 +43,13 @@ Escape and realign steers on the same predictions, with two rules:
   escape has turned its full ``escape_max_deg`` and then T_1 is Off for that many classified cycles
   in a row, the side is reversed (once an escape): the robot turns back through the heading the
   border was felt at, to ``escape_max_deg`` on the other side of it. An escape turned the right
-  way but short of a steep approach stays astride the verge, feeling a border side, not Off.
+  way but short of a steep approach stays astride the verge, feeling a border side, not Off;
+* **guessed side** — an escape that begins on Off, with no border side felt, turns the side of the
+  last border felt (or +1), a guess. With ``guess_reverse_cycles > 0`` its side is reversed sooner,
+  once it has turned ``guess_reverse_deg`` and T_1 is still Off for that many classified cycles in a
+  row; a border side felt on the way makes the side a fact again (the rule above applies). Measured
+  on the false-positive scenario, where the first thing felt past the road-coloured gravel is Off
+  (docs/fusion.md).
 
 Where the classification is late (a cycle's lag, or the seed's 3-cycle window), p_in lies inside
 the verge and p_out inside the road, so the estimated direction leans away from the verge: a bias to the safe side.
@@ -82,6 +88,8 @@ class EscapeConfig:
     inset_m: float = 0.0  # how far into the road to walk after realigning [m]; 0 = not at all
     inset_deg: float = 30.0  # the heading into the road while doing so [deg]
     wrong_side_cycles: int = 0  # Off cycles after the full escape turn that reverse its side; 0 = never
+    guess_reverse_deg: float = 25.0  # an escape begun on Off (its side a guess) may reverse once turned this far [deg]
+    guess_reverse_cycles: int = 0  # Off cycles in a row after that turn that reverse a guessed side; 0 = never
 
 
 def wrap(angle: float) -> float:
@@ -109,6 +117,7 @@ class BorderEscape:
         self.escaped = 0.0  # angle turned while escaping [rad]
         self.deep = 0  # classified Off cycles in a row since the escape turned its full angle
         self.reversed = False  # the escape's side was reversed (wrong side; once an escape)
+        self.guessed = False  # the escape began on Off and has felt no border side since: its side is a guess
         self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
         self.carried = 0.0  # the turn back an escape interrupted was still owing when this one began [rad]
         self.inset_left = 0.0  # distance still to walk into the road [m] (INSET), or to come after REALIGN
@@ -171,8 +180,15 @@ class BorderEscape:
                 self.entry = _midpoint(before, here)
                 self.escaped = 0.0
                 self.deep, self.reversed = 0, False
-            self.deep = self.deep + 1 if t is TerrainClass.OFF and self._turned_away() else 0
-            n = self.config.wrong_side_cycles
+                self.guessed = t is TerrainClass.OFF
+            c = self.config
+            self.guessed = self.guessed and t is TerrainClass.OFF and c.guess_reverse_cycles > 0
+            if self.guessed:
+                far = self.side * self.escaped >= math.radians(c.guess_reverse_deg)
+                n = c.guess_reverse_cycles
+            else:
+                far, n = self._turned_away(), c.wrong_side_cycles
+            self.deep = self.deep + 1 if t is TerrainClass.OFF and far else 0
             if n > 0 and self.deep >= n and not self.reversed:
                 self.side, self.reversed = -self.side, True  # the side felt was wrong: trust no side felt since
             elif not self.reversed and t is TerrainClass.OFF_LEFT:

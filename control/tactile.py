@@ -126,6 +126,20 @@ class TactileParams:
         ge=0,
         le=20,
     )
+    guess_reverse_deg: float = param(
+        25.0,
+        "An escape begun on Off (no border side felt: its side a guess) reverses sooner: once turned this far "
+        "[deg] (control/escape.py)",
+        ge=0,
+        le=180,
+    )
+    guess_reverse_cycles: int = param(
+        1,
+        "Classified Off cycles in a row after guess_reverse_deg that reverse a guessed side; 0 = the "
+        "wrong_side_cycles rule alone [cycles] (control/escape.py)",
+        ge=0,
+        le=20,
+    )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
@@ -149,6 +163,8 @@ class TactileParams:
             self.inset_m,
             self.inset_deg,
             self.wrong_side_cycles,
+            self.guess_reverse_deg,
+            self.guess_reverse_cycles,
         )
 
 

@@ -93,7 +93,7 @@ def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
 
 def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
     assert TactileParams().escape().escape_turn == 1.0
-    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.53, 30.0, 3)
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.53, 30.0, 3, 25.0, 1)
 
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
@@ -243,3 +243,45 @@ def test_an_escape_that_interrupts_the_turn_back_carries_what_was_still_owed() -
     e.moved(0.1, e.owed, 1.0)  # and turned back along the border
     assert EscapeState(e.state) is EscapeState.ROAD  # (mypy narrowed e.state to INSET above)
     assert e.heading == pytest.approx(-0.5 + 0.25 - 0.4 + 0.2, abs=1e-4)  # half of each escape turned back
+
+
+def _guessing(cycles: int) -> BorderEscape:
+    return BorderEscape(EscapeConfig(1.0, 50.0, 10.0, 0.5, 60.0, wrong_side_cycles=3, guess_reverse_cycles=cycles))
+
+
+def test_an_escape_begun_on_off_reverses_its_guessed_side_after_guess_reverse_deg() -> None:
+    e = _guessing(1)
+    e.update("Off")  # no side felt: +1 (counter-clockwise) is a guess
+    assert e.side == 1 and e.guessed
+    e.moved(0.1, math.radians(20), 1.0)
+    e.update("Off")  # 20° < 25°: not yet
+    assert e.side == 1 and not e.reversed
+    e.moved(0.1, math.radians(5), 1.0)
+    e.update("Off")  # turned 25° and still Off: the guess was wrong
+    assert e.side == -1 and e.reversed
+    assert e._room() == pytest.approx(math.radians(75))  # back through the entry heading to 50° clockwise
+    assert e.action(0.0, math.radians(30)) == -1.0
+    e.update("Off_right")  # reversed once: no side felt since is trusted
+    assert e.side == -1
+
+
+def test_a_side_felt_makes_the_guess_a_fact_and_off_left_alone_is_never_a_guess() -> None:
+    e = _guessing(1)
+    e.update("Off")
+    e.update("Off_right")  # the verge's side is felt: the full-turn rule (3 Off after 50°) applies
+    assert not e.guessed and e.side == 1
+    e.moved(0.1, math.radians(30), 1.0)
+    e.update("Off")
+    e.update("Off")
+    assert e.side == 1 and not e.reversed
+    felt = _guessing(1)
+    felt.update("Off_right")
+    felt.moved(0.1, math.radians(30), 1.0)
+    felt.update("Off")
+    assert felt.side == 1 and not felt.guessed
+    off = _guessing(0)  # 0 = the rule off
+    off.update("Off")
+    off.moved(0.1, math.radians(30), 1.0)
+    off.update("Off")
+    off.update("Off")
+    assert off.side == 1 and not off.reversed
