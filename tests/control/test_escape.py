@@ -265,7 +265,7 @@ def test_an_escape_begun_on_off_reverses_its_guessed_side_after_guess_reverse_de
     assert e.side == -1
 
 
-def test_a_side_felt_makes_the_guess_a_fact_and_off_left_alone_is_never_a_guess() -> None:
+def test_a_side_felt_makes_the_guess_a_fact_and_a_side_felt_first_is_never_a_guess() -> None:
     e = _guessing(1)
     e.update("Off")
     e.update("Off_right")  # the verge's side is felt: the full-turn rule (3 Off after 50°) applies
