@@ -43,7 +43,16 @@ Escape and realign steers on the same predictions, with two rules:
   escape has turned its full ``escape_max_deg`` and then T_1 is Off for that many classified cycles
   in a row, the side is reversed (once an escape): the robot turns back through the heading the
   border was felt at, to ``escape_max_deg`` on the other side of it. An escape turned the right
-  way but short of a steep approach stays astride the verge, feeling a border side, not Off;
+  way but short of a steep approach stays astride the verge, feeling a border side, not Off (see
+  persist);
+* **persist** — an escape turned the right way but short of a steep approach, or walking along a
+  raised verge that pushes it back, stays astride the verge, feeling a border side (or Off, its
+  side already reversed) cycle after cycle while it walks straight: with ``persist_cycles > 0``,
+  once it has turned its full angle and then ``persist_cycles`` classified cycles in a row are not
+  On, the escape's limit grows by ``persist_deg``, up to ``persist_max_deg`` from the entry heading
+  (the seed's law, too, turns harder as border samples pile up in its history, Eq. 4.3-4.6). The
+  realign then turns back its ``realign_fraction`` of the larger escape. Measured on the
+  false-positive scenario (docs/fusion.md);
 * **guessed side** — an escape that begins on Off, with no border side felt, turns the side of the
   last border felt (or +1), a guess. With ``guess_reverse_cycles > 0`` its side is reversed sooner,
   once it has turned ``guess_reverse_deg`` and T_1 is still Off for that many classified cycles in a
@@ -90,6 +99,9 @@ class EscapeConfig:
     wrong_side_cycles: int = 0  # Off cycles after the full escape turn that reverse its side; 0 = never
     guess_reverse_deg: float = 25.0  # an escape begun on Off (its side a guess) may reverse once turned this far [deg]
     guess_reverse_cycles: int = 0  # Off cycles in a row after that turn that reverse a guessed side; 0 = never
+    persist_cycles: int = 0  # cycles still off the road after the full turn that extend it; 0 = never
+    persist_deg: float = 15.0  # the extension of the escape's turn each time [deg]
+    persist_max_deg: float = 90.0  # the largest turn of one escape with its extensions [deg]
 
 
 def wrap(angle: float) -> float:
@@ -118,6 +130,8 @@ class BorderEscape:
         self.deep = 0  # classified Off cycles in a row since the escape turned its full angle
         self.reversed = False  # the escape's side was reversed (wrong side; once an escape)
         self.guessed = False  # the escape began on Off and has felt no border side since: its side is a guess
+        self.stuck = 0  # classified cycles not On in a row since the escape turned its full angle (persist)
+        self.extra = 0.0  # the escape's turn added by the persist rule [rad]
         self.owed = 0.0  # angle still to turn while realigning [rad], + = counter-clockwise
         self.carried = 0.0  # the turn back an escape interrupted was still owing when this one began [rad]
         self.inset_left = 0.0  # distance still to walk into the road [m] (INSET), or to come after REALIGN
@@ -180,7 +194,8 @@ class BorderEscape:
                 self.entry = _midpoint(before, here)
                 self.escaped = 0.0
                 self.deep, self.reversed = 0, False
-                self.guessed = t is TerrainClass.OFF
+                self.stuck, self.extra = 0, 0.0
+                self.guessed = True  # narrowed to Off just below
             c = self.config
             self.guessed = self.guessed and t is TerrainClass.OFF and c.guess_reverse_cycles > 0
             if self.guessed:
@@ -189,12 +204,17 @@ class BorderEscape:
             else:
                 far, n = self._turned_away(), c.wrong_side_cycles
             self.deep = self.deep + 1 if t is TerrainClass.OFF and far else 0
+            self.stuck = self.stuck + 1 if self._turned_away() else 0
             if n > 0 and self.deep >= n and not self.reversed:
                 self.side, self.reversed = -self.side, True  # the side felt was wrong: trust no side felt since
-            elif not self.reversed and t is TerrainClass.OFF_LEFT:
-                self.side = -1
-            elif not self.reversed and t is TerrainClass.OFF_RIGHT:
-                self.side = 1
+                self.stuck = 0
+            else:
+                if c.persist_cycles > 0 and self.stuck >= c.persist_cycles:
+                    self._persist()
+                if not self.reversed and t is TerrainClass.OFF_LEFT:
+                    self.side = -1
+                elif not self.reversed and t is TerrainClass.OFF_RIGHT:
+                    self.side = 1
             # Off: the side of the last border felt (before any: +1, Eq. 4.8's initial sign)
             return
         if self.state is EscapeState.ESCAPE:
@@ -210,7 +230,14 @@ class BorderEscape:
 
     def _room(self) -> float:
         """The angle [rad] the escape may still turn toward its side (its limit is from the entry heading)."""
-        return math.radians(self.config.escape_max_deg) - self.side * self.escaped
+        return math.radians(self.config.escape_max_deg) + self.extra - self.side * self.escaped
+
+    def _persist(self) -> None:
+        """Still off the road after the full turn: turn ``persist_deg`` further, up to ``persist_max_deg``."""
+        c = self.config
+        most = max(0.0, math.radians(c.persist_max_deg - c.escape_max_deg))
+        self.extra = min(self.extra + math.radians(c.persist_deg), most)
+        self.stuck = 0
 
     def _turned_away(self) -> bool:
         return self._room() <= 1e-6

@@ -140,6 +140,23 @@ class TactileParams:
         ge=0,
         le=20,
     )
+    persist_cycles: int = param(
+        3,
+        "After an escape has turned its full escape_max_deg, this many classified cycles in a row that are not On "
+        "extend its turn by persist_deg; 0 = never [cycles] (control/escape.py)",
+        ge=0,
+        le=20,
+    )
+    persist_deg: float = param(
+        15.0, "The extension of a persisting escape's turn [deg] (control/escape.py)", ge=0, le=90
+    )
+    persist_max_deg: float = param(
+        90.0,
+        "Largest turn of one escape with its extensions, from the heading the border was felt at [deg] "
+        "(control/escape.py)",
+        ge=0,
+        le=180,
+    )
     initial_sign: int = 1  # s before any sample (Eq. 4.8, fourth case, for the first sample); not a setting
 
     def __post_init__(self) -> None:
@@ -165,6 +182,9 @@ class TactileParams:
             self.wrong_side_cycles,
             self.guess_reverse_deg,
             self.guess_reverse_cycles,
+            self.persist_cycles,
+            self.persist_deg,
+            self.persist_max_deg,
         )
 
 

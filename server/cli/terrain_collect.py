@@ -50,6 +50,13 @@ def register_collect(tsub: argparse._SubParsersAction) -> None:
         f"{','.join(CROSSINGS)}: border crossings at 15-45 deg)",
     )
     c.add_argument("--purity", type=float, default=1.0, help="fraction of a cycle's ticks that must agree on the label")
+    c.add_argument(
+        "--crossing-label",
+        choices=("feet", "eq41"),
+        default="feet",
+        help="at the crossing stations, name a tick by the feet's majority (feet) or, where Eq. 4.1's class "
+        "differs (a middle foot over the border), by the feet on each side (eq41; server/terrain/collect.py)",
+    )
     c.add_argument("--session", help="dataset file name without .jsonl (default: <world>-<UTC time>-<pid>)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -86,6 +93,7 @@ def run_collect(args: argparse.Namespace) -> int:
             turn_mix=args.turn_mix,
             purity=args.purity,
             stations=stations,
+            crossing_label=args.crossing_label,
             session=args.session,
             progress=progress,
         )

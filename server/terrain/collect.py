@@ -47,7 +47,11 @@ simulator's ``sub_terrain`` (left-right majority of the feet, Table 5.1 naming).
   names (LF on the left name, RF on the right) — except at the crossings: a middle foot over a
   raised verge tilts the body and changes the front legs' loads (measured on park-gravel: such
   cycles read as Off by a model that never saw them), and Eq. 4.1's class is what the runtime
-  must answer there.
+  must answer there. With ``crossing_label="eq41"`` (``terrain collect --crossing-label eq41``)
+  each tick of a crossing is first named for its Eq. 4.1 class, from the feet on each side
+  (:func:`eq41_sub_terrain`: ``asphalt`` with the middle left foot on grass is ``grass-asphalt``,
+  Off_left), so that with ``purity`` < 1 the mixed cycles of a border crossed at an angle are kept
+  (tried for the shipped model, not adopted: docs/touch.md).
 
 Turning steps (§4.2.3). While the tactile controller acts, turning cycles alternate with straight
 ones and only the straight ones are classified; a straight cycle right after a turn starts from a
@@ -75,13 +79,13 @@ one JSON line; a kill -9 loses at most the cycle in progress.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from perception.terrain.classes import ClassMap
+from perception.terrain.classes import ClassMap, TerrainClass
 from server.config.settings import Settings
 from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
@@ -109,21 +113,58 @@ class CollectStats:
         }
 
 
+def eq41_sub_terrain(sub: str, cls: str, feet: Sequence[str], class_map: ClassMap) -> str:
+    """A tick's sub-terrain named for its Eq. 4.1 class ``cls``, from what the feet stand on.
+
+    ``sub`` is the feet's left-right majority (Table 5.1 naming); with a middle foot over the border
+    it names the road while Eq. 4.1 says the robot is off on that side. Then each side is named by
+    the most common terrain of its feet (``feet``: LF, LM, LR, RF, RM, RR) that is off the road when
+    Eq. 4.1 has that side off, on the road otherwise: ``asphalt`` with class Off_left and the middle
+    left foot on grass is ``grass-asphalt``. ``sub`` is returned when it already maps to ``cls``, or
+    when a side has no such foot (the cycle is then skipped as "class disagrees with label").
+    """
+    try:
+        if class_map.generic(sub) == cls:
+            return sub
+    except ValueError:
+        return sub
+    off_left = cls in (TerrainClass.OFF, TerrainClass.OFF_LEFT)
+    off_right = cls in (TerrainClass.OFF, TerrainClass.OFF_RIGHT)
+
+    def side(names: Sequence[str], off: bool) -> str | None:
+        pick = [n for n in names if (n not in class_map.road) == off]
+        return Counter(pick).most_common(1)[0][0] if pick else None
+
+    left, right = side(feet[:3], off_left), side(feet[3:], off_right)
+    if left is None or right is None:
+        return sub
+    return left if left == right else f"{left}-{right}"
+
+
 class _TickRecorder:
     """Per-tick ground truth of the cycle in progress, to judge the cycle's label purity."""
 
     def __init__(self) -> None:
         self.keys: list[tuple[str, str, str, str]] = []  # (sub_terrain, class, LF terrain, RF terrain)
+        self.feet: list[tuple[str, ...]] = []  # every foot's terrain (LF, LM, LR, RF, RM, RR)
 
     def add(self, gt) -> None:
         self.keys.append((gt.sub_terrain, gt.terrain_class, gt.foot_terrain[0], gt.foot_terrain[3]))
+        self.feet.append(tuple(gt.foot_terrain))
 
-    def judge(self, class_map: ClassMap, purity: float, front_feet: bool = True) -> tuple[str | None, str]:
+    def judge(
+        self, class_map: ClassMap, purity: float, crossing: bool = False, eq41: bool = False
+    ) -> tuple[str | None, str]:
         """(label or None, reason). The label is kept when ``purity`` of the ticks agree on
-        sub-terrain and class, the class is the label's, and (``front_feet``) the front feet match it."""
+        sub-terrain and class, and the class is the label's; on the default stations the front feet
+        must stand on the label's terrains too. At a ``crossing`` the front feet are not asked, and
+        with ``eq41`` each tick is first named for its Eq. 4.1 class (:func:`eq41_sub_terrain`)."""
         keys, self.keys = self.keys, []
+        feet, self.feet = self.feet, []
         if not keys:
             return None, "no ticks"
+        if crossing and eq41:
+            keys = [(eq41_sub_terrain(k[0], k[1], f, class_map), k[1], "", "") for k, f in zip(keys, feet)]
         (sub, cls, lf, rf), n = Counter(keys).most_common(1)[0]
         if n / len(keys) < purity - 1e-9:
             return None, "transitional"
@@ -135,7 +176,7 @@ class _TickRecorder:
             return None, "class disagrees with label"
         left, _, right = sub.partition("-")
         right = right or left
-        if front_feet and (lf, rf) != (left, right):
+        if not crossing and (lf, rf) != (left, right):
             return None, "front feet not on the labelled terrains"
         return sub, "ok"
 
@@ -159,11 +200,12 @@ class _Collector:
         stations: tuple[str, ...],
         class_map: ClassMap,
         progress: Callable[[int, CollectStats], None] | None,
+        eq41: bool = False,
     ) -> None:
         self.rt, self.writer, self.world, self.cycles, self.rng = rt, writer, world, cycles, rng
         self.seed, self.warmup, self.want = seed, warmup_cycles, warmup_cycles + episode_cycles
         self.turn_mix, self.purity, self.stations, self.class_map = turn_mix, purity, stations, class_map
-        self.progress = progress
+        self.progress, self.eq41 = progress, eq41
         g = rt.settings.gait
         self.speed, self.stand_s = g.default_speed_m_s, g.stand_s
         self.threshold = rt.settings.tactile.turn_threshold_rad_s
@@ -200,7 +242,7 @@ class _Collector:
         rec = _TickRecorder()
         for gt in ev.truth:
             rec.add(gt)
-        label, reason = rec.judge(self.class_map, self.purity, front_feet=self.station.name not in CROSSINGS)
+        label, reason = rec.judge(self.class_map, self.purity, crossing=self.station.name in CROSSINGS, eq41=self.eq41)
         cycle = ev.cycle
         turned = abs(cycle.turn_rad_s) > self.threshold  # a turning step of the alternation (§4.2.3)
         n_new = 0
@@ -258,13 +300,15 @@ def collect(
     turn_mix: float = 0.5,
     purity: float = 1.0,
     stations: tuple[str, ...] = STATIONS,
+    crossing_label: str = "feet",
     class_map: ClassMap | None = None,
     session: str | None = None,
     progress: Callable[[int, CollectStats], None] | None = None,
 ) -> tuple[Path, CollectStats]:
     """Walk ``world`` station by station until ``cycles`` labelled cycles are written to ``out``.
 
-    Returns the dataset file and the statistics. ``progress(n_new, stats)`` is called after each
+    ``crossing_label``: "feet" (the feet's majority) or "eq41" (:func:`eq41_sub_terrain`) at the
+    crossing stations. Returns the dataset file and the statistics. ``progress(n_new, stats)`` is called after each
     finished gait cycle (n_new = 1 when it was kept, else 0).
     """
     import asyncio
@@ -279,6 +323,8 @@ def collect(
         raise ValueError("episode_cycles must be >= 1 and warmup_cycles >= 0")
     if not 0.0 <= turn_mix <= 1.0:
         raise ValueError(f"turn_mix must be in [0, 1], got {turn_mix}")
+    if crossing_label not in ("feet", "eq41"):
+        raise ValueError(f"crossing_label must be 'feet' or 'eq41', got {crossing_label!r}")
     if not 0.5 < purity <= 1.0:
         raise ValueError(f"purity must be in (0.5, 1], got {purity}")
     stations = check_stations(stations)
@@ -302,6 +348,7 @@ def collect(
                 stations=stations,
                 class_map=class_map,
                 progress=progress,
+                eq41=crossing_label == "eq41",
             )
             sim0 = rt.clock.now()
             c.next_episode()

@@ -93,7 +93,9 @@ def test_vision_steering_clears_what_is_owed_but_not_a_running_escape() -> None:
 
 def test_the_settings_defaults_give_the_rule_and_zero_gives_the_seed() -> None:
     assert TactileParams().escape().escape_turn == 1.0
-    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(0.0, 50.0, 10.0, 0.6, 60.0, 0.53, 30.0, 3, 25.0, 1)
+    assert TactileParams(escape_turn=0.0).escape() == EscapeConfig(
+        0.0, 50.0, 10.0, 0.6, 60.0, 0.53, 30.0, 3, 25.0, 1, 3, 15.0, 90.0
+    )
 
 
 def test_one_escape_turns_at_most_escape_max_then_walks_out_straight() -> None:
@@ -285,3 +287,58 @@ def test_a_side_felt_makes_the_guess_a_fact_and_a_side_felt_first_is_never_a_gue
     off.update("Off")
     off.update("Off")
     assert off.side == 1 and not off.reversed
+
+
+def _persisting(cycles: int = 3) -> BorderEscape:
+    return BorderEscape(EscapeConfig(1.0, 50.0, 10.0, 0.5, 60.0, wrong_side_cycles=3, persist_cycles=cycles))
+
+
+def test_an_escape_still_astride_after_its_full_turn_turns_further_up_to_persist_max_deg() -> None:
+    e = _persisting()
+    e.update("Off_left")  # clockwise
+    e.moved(0.1, -math.radians(50), 1.0)  # the full 50°
+    assert e.action(-0.125, math.radians(30)) == 0.0  # turned away far enough: straight on
+    e.update("Off_left")
+    e.update("Off_left")
+    assert e.action(0.0, math.radians(30)) == 0.0  # two cycles astride: not yet
+    e.update("Off_left")  # the third: 15° more
+    assert e._room() == pytest.approx(math.radians(15))
+    assert e.action(0.0, math.radians(30)) == pytest.approx(-0.5)  # 15° of a 30° cycle, clockwise
+    e.moved(0.1, -math.radians(15), 1.0)
+    for _ in range(3):
+        e.update("Off_left")
+    assert e.side == -1 and e._room() == pytest.approx(math.radians(15))
+    e.moved(0.1, -math.radians(15), 1.0)
+    for _ in range(6):
+        e.update("Off_left")
+    assert e._room() == pytest.approx(math.radians(10))  # capped: 50 + 40 = 90° from the entry heading
+    e.update("On")
+    assert e.owed == pytest.approx(0.5 * math.radians(80))  # the realign turns back half the 80° turned
+
+
+def test_persist_counts_only_cycles_after_the_full_turn_and_zero_switches_it_off() -> None:
+    e = _persisting()
+    e.update("Off_right")
+    e.moved(0.1, math.radians(30), 1.0)  # 30° of 50°
+    for _ in range(4):
+        e.update("Off_right")
+    assert e._room() == pytest.approx(math.radians(20))  # not full yet: no extension
+    off = _persisting(0)
+    off.update("Off_right")
+    off.moved(0.1, math.radians(50), 1.0)
+    for _ in range(6):
+        off.update("Off_right")
+    assert off._room() == pytest.approx(0.0) and off.action(0.0, 0.5) == 0.0
+
+
+def test_after_a_reversal_off_cycles_extend_the_reversed_escape() -> None:
+    e = _persisting()
+    e.update("Off_left")
+    e.moved(0.1, -math.radians(50), 1.0)
+    for _ in range(3):
+        e.update("Off")  # deep in the verge after the full turn: the wrong-side rule reverses, not persist
+    assert e.reversed and e.side == 1 and e._room() == pytest.approx(math.radians(100))
+    e.moved(0.1, math.radians(100), 1.0)  # back through the entry heading to 50° counter-clockwise
+    for _ in range(3):
+        e.update("Off")  # still off: reversed once, so the turn grows instead
+    assert e.side == 1 and e._room() == pytest.approx(math.radians(15))

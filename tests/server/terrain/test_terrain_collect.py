@@ -10,7 +10,7 @@ from perception.terrain.classes import ClassMap
 from server.cli.main import main
 from server.config.settings import Settings
 from server.robot.sim.world import load_world
-from server.terrain.collect import _TickRecorder
+from server.terrain.collect import _TickRecorder, eq41_sub_terrain
 from server.terrain.dataset import read_dataset
 from server.terrain.stations import (
     CROSS_HEADING_DEG,
@@ -64,8 +64,55 @@ def test_a_crossing_keeps_the_class_of_eq_4_1_whatever_the_front_feet_stand_on()
     r = _TickRecorder()
     for t in crossing:
         r.add(t)
-    assert r.judge(ClassMap(road=frozenset({"asphalt"})), 1.0, front_feet=False) == ("gravel-asphalt", "ok")
+    assert r.judge(ClassMap(road=frozenset({"asphalt"})), 1.0, crossing=True) == ("gravel-asphalt", "ok")
     assert judge(crossing) == (None, "front feet not on the labelled terrains")  # the default stations' rule
+
+
+def feet_tick(sub, cls, feet):
+    return SimpleNamespace(sub_terrain=sub, terrain_class=cls, foot_terrain=tuple(feet))
+
+
+def test_eq41_names_a_tick_for_its_class_from_the_feet_on_each_side():
+    # the feet's majority says asphalt, the middle left foot on grass makes it Off_left (Eq. 4.1)
+    lm_off = ("asphalt", "grass", "asphalt", "asphalt", "asphalt", "asphalt")
+    assert eq41_sub_terrain("asphalt", "Off_left", lm_off, PARK) == "grass-asphalt"
+    rm_off = ("asphalt",) * 4 + ("dirt", "asphalt")
+    assert eq41_sub_terrain("asphalt", "Off_right", rm_off, PARK) == "asphalt-dirt"
+    # all off (a middle right foot over): each side named by its own off feet, the most common first
+    feet = ("grass", "dirt", "dirt", "grass", "asphalt", "grass")
+    assert eq41_sub_terrain("dirt-asphalt", "Off", feet, PARK) == "dirt-grass"
+    feet = ("grass", "grass", "asphalt", "grass", "asphalt", "asphalt")
+    assert eq41_sub_terrain("grass-asphalt", "Off", feet, PARK) == "grass"
+    # a label that already maps to its class is kept; a side with no foot of its kind keeps the label
+    assert eq41_sub_terrain("grass-asphalt", "Off_left", lm_off, PARK) == "grass-asphalt"
+    assert eq41_sub_terrain("asphalt", "Off_left", ("asphalt",) * 6, PARK) == "asphalt"
+    # the lab: wood is the road
+    lab = ClassMap(road=frozenset({"wood"}))
+    assert eq41_sub_terrain("wood", "Off_right", ("wood",) * 5 + ("carpet",), lab) == "wood-carpet"
+
+
+def test_a_crossing_cycle_is_labelled_by_eq41_at_the_purity_asked_and_by_the_feet_without_it():
+    on = feet_tick("asphalt", "On", ("asphalt",) * 6)
+    lm = feet_tick("asphalt", "Off_left", ("asphalt", "grass", "asphalt", "asphalt", "asphalt", "asphalt"))
+    border = feet_tick("grass-asphalt", "Off_left", ("grass",) * 3 + ("asphalt",) * 3)
+
+    def crossing(ticks, purity):
+        r = _TickRecorder()
+        for t in ticks:
+            r.add(t)
+        return r.judge(PARK, purity, crossing=True, eq41=True)
+
+    # 7 of 10 ticks Off_left (4 with only the middle foot over, 3 astride): grass-asphalt at 0.6, not at 0.8
+    cycle = [on] * 3 + [lm] * 4 + [border] * 3
+    assert crossing(cycle, 0.6) == ("grass-asphalt", "ok")
+    assert crossing(cycle, 0.8) == (None, "transitional")
+    assert crossing([on] * 6 + [lm] * 4, 0.6) == ("asphalt", "ok")
+    # the default stations' rule, and the feet's majority at a crossing: the middle-foot ticks disagree
+    for crossing in (False, True):
+        r = _TickRecorder()
+        for t in [lm] * 10:
+            r.add(t)
+        assert r.judge(PARK, 0.6, crossing=crossing) == (None, "class disagrees with label")
 
 
 def test_stations_put_the_feet_where_their_name_says():
