@@ -108,11 +108,11 @@ def test_a_crossing_cycle_is_labelled_by_eq41_at_the_purity_asked_and_by_the_fee
     assert crossing(cycle, 0.8) == (None, "transitional")
     assert crossing([on] * 6 + [lm] * 4, 0.6) == ("asphalt", "ok")
     # the default stations' rule, and the feet's majority at a crossing: the middle-foot ticks disagree
-    for crossing in (False, True):
+    for at_crossing in (False, True):
         r = _TickRecorder()
         for t in [lm] * 10:
             r.add(t)
-        assert r.judge(PARK, 0.6, crossing=crossing) == (None, "class disagrees with label")
+        assert r.judge(PARK, 0.6, crossing=at_crossing) == (None, "class disagrees with label")
 
 
 def test_stations_put_the_feet_where_their_name_says():
