@@ -274,8 +274,9 @@ def test_teleop_page_shows_the_camera_with_mask_and_path(service, browser):
 
 def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, browser):
     """Issue 17: a push or a placement froze the service (the simulator replayed its uptime in one
-    physics call); the teleop page's status stream must keep arriving: no gap over 0.5 s, or over
-    twice the longest gap of the same page walking undisturbed (a loaded machine)."""
+    physics call); the teleop page's status stream must keep arriving: no gap over 0.8 s, or over
+    twice the longest gap of the same page walking undisturbed (a loaded machine). With the bug back
+    the gaps were 1.40 and 1.56 s (1dbee8e); 0.5 s failed once under the suite's own load (-n 2)."""
     rest = service["rest"]
     _post(f"{rest}/api/start")
     _wait(lambda: _get(f"{rest}/api/status")["running"], 30, "walking")
@@ -303,7 +304,7 @@ def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, bro
         after_push = longest_gap(3.0)
         _post(f"{rest}/api/sim/place", {"x": pose["x"], "y": pose["y"], "heading_deg": 0})
         after_place = longest_gap(3.0)
-        bound = max(0.5, 2 * baseline)
+        bound = max(0.8, 2 * baseline)
         assert after_push <= bound and after_place <= bound, (after_push, after_place, baseline)
     finally:
         page.close()
