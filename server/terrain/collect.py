@@ -89,6 +89,7 @@ from perception.terrain.classes import ClassMap, TerrainClass
 from server.config.settings import Settings
 from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
+from server.robot.sim.world import sub_terrain_label
 from server.terrain.stations import CROSSINGS, STATIONS, check_stations, draw_station, station_pose
 
 
@@ -138,7 +139,7 @@ def eq41_sub_terrain(sub: str, cls: str, feet: Sequence[str], class_map: ClassMa
     left, right = side(feet[:3], off_left), side(feet[3:], off_right)
     if left is None or right is None:
         return sub
-    return left if left == right else f"{left}-{right}"
+    return sub_terrain_label(left, right)
 
 
 class _TickRecorder:
