@@ -270,6 +270,19 @@ class LearningWizard:
         self.state = LearningState.DONE
         self.message = "model accepted and loaded" + (" (below the minimum, confirmed)" if self.below_minimum else "")
 
+    def interrupt(self, reason: str) -> int:
+        """The round being collected cannot go on (the robot faulted: tipped over, left the world):
+        its cycles are dropped as by :meth:`repeat` and the user places the robot again; returns the
+        cycles dropped."""
+        self._need(LearningState.COLLECT, "interrupt")
+        dropped = self.in_round
+        self._kept()[self.terrain] -= dropped
+        self.discarded += dropped
+        self.in_round = 0
+        self.state = LearningState.PLACE
+        self.message = f"round interrupted: {reason}; its {dropped} cycles are set aside. " + self._place_message()
+        return dropped
+
     def cancel(self) -> None:
         """Stop the wizard; everything recorded stays on disk (in review: the model is not loaded)."""
         if self.state in (LearningState.DONE, LearningState.CANCELLED):

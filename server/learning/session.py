@@ -115,17 +115,38 @@ class LearningSession:
         with self._lock:
             if self.wizard.state is not LearningState.ASK:
                 self.wizard.repeat()  # raises, naming the state
-            path = self._round_path
-            if path is not None and path.exists():  # set aside first: a failed rename changes nothing
-                aside = path.with_name(path.name + DISCARDED_SUFFIX)
-                try:
-                    os.replace(path, aside)
-                except OSError as e:
-                    raise LearningError(f"repeat: cannot set {path} aside: {e}") from None
-                _fsync_dir(path.parent)
-                self.files[self.files.index(str(path))] = str(aside)
+            self._set_aside("repeat")
             self.wizard.repeat()
             self._round_path = None
+
+    def interrupt(self, reason: str) -> bool:
+        """The robot faulted while a round was collected (server/robot/sim/faults.py): close the
+        round's file, set it aside as :meth:`repeat` does, and ask the user to place the robot again.
+        False (nothing done) when no round is being collected."""
+        with self._lock:
+            if not self.wizard.walking:
+                return False
+            self._close_writer()
+            try:
+                self._set_aside("interrupt")
+            except LearningError as e:  # the file stays where it was, still a dataset of the round
+                reason = f"{reason} ({e})"
+            self.wizard.interrupt(reason)
+            self._round_path = None
+            return True
+
+    def _set_aside(self, what: str) -> None:
+        """Rename the round's file to its discarded name (first: a failed rename changes nothing)."""
+        path = self._round_path
+        if path is None or not path.exists():
+            return
+        aside = path.with_name(path.name + DISCARDED_SUFFIX)
+        try:
+            os.replace(path, aside)
+        except OSError as e:
+            raise LearningError(f"{what}: cannot set {path} aside: {e}") from None
+        _fsync_dir(path.parent)
+        self.files[self.files.index(str(path))] = str(aside)
 
     def more(self) -> None:
         with self._lock:

@@ -191,6 +191,8 @@ class Loops:
             self.command_cycle(*(self.driver() if self.driver is not None else self._command_for_next_cycle()))
         present = await self.servos.read()
         await self.servos.guard()
+        if self.mode == Mode.LEARNING and self.backend.health() != "ok":
+            self.wizard.fault("; ".join(self.backend.faults()) or f"bus health {self.backend.health()}")
         was_walking = self.gait.stage is Stage.WALK
         out = self.gait.step(t, present)
         if not was_walking and self.gait.stage is Stage.WALK:

@@ -46,7 +46,8 @@ class ServoLink:
         health = self.backend.health()
         if health != "ok" and self.gait.stage is not Stage.HALT:
             self.gait.halt()
-            self.log(f"bus health {health}: halted")
+            why = "; ".join(self.backend.faults())
+            self.log(f"bus health {health}: halted" + (f" ({why})" if why else ""))
         if health == "torque_off" and not self.torque_off:
             # also after a "stand" halt or a user's stop: a fault on a second leg still torques off
             await self.call(self.backend.bus.set_torque, False, None)

@@ -140,6 +140,7 @@ class WizardLink:
             s.placed()
 
             def fresh() -> None:  # data start with the next whole cycle on the new terrain
+                rt.gait.resume()  # after a fault's halt (interrupt): the robot was placed again
                 rt.window.clear()
                 rt.first_cycle = rt.gait.cycle_index
                 self.record_from = rt.gait.cycle_index
@@ -213,6 +214,13 @@ class WizardLink:
                 turn += amp * (1.0 if self._turns % 4 in (0, 3) else -1.0)
                 self._turns += 1
             rt.command_cycle(rt.settings.gait.default_speed_m_s, turn)
+
+    def fault(self, reason: str) -> None:
+        """The backend reports a fault (its health is not "ok"; the gait is halted): a round being
+        collected is interrupted and set aside, and the user is asked to place the robot again."""
+        s = self.session
+        if s is not None and s.interrupt(reason):
+            self.rt.log(f"learning: {s.wizard.message}")
 
     def search_mode(self) -> str | None:
         """The path-search mode vision follows: the learnt terrain's while the semi-autonomous

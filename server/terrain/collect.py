@@ -70,7 +70,8 @@ after the standstill at each station (a transient from the standing stance, whic
 classifies). ``warmup_cycles`` more classified cycles at the start of each episode may be left out.
 
 Skipped cycles (transitional: drifting across a border, ambiguous as above; turning steps; first
-steps; warm-up) are counted per reason, never written.
+steps; warm-up) are counted per reason, never written. An episode whose robot faults (tips over,
+leaves the world: server/robot/sim/faults.py) is given up ("episode faulted") and the next begins.
 
 Crash-safe through :class:`server.terrain.dataset.DatasetWriter`: every kept cycle is fsync'ed as
 one JSON line; a kill -9 loses at most the cycle in progress.
@@ -224,7 +225,10 @@ class _Collector:
         self.placed = station_pose(self.world, self.station)
         # In the gait loop, between a tick and the physics step (lockstep): the robot is put down
         # here, keeping the physics clock (Runtime.place restarts it at 0; the clock would replay it).
-        simulated(self.rt.backend).place(*self.placed, keep_time=True)
+        simulated(self.rt.backend)  # TypeError on the real robot
+        controls = self.rt.backend.sim_controls
+        assert controls is not None
+        controls.place(*self.placed)  # between two ticks, keeping the clock; clears a physics fault
         self.stats.episodes += 1
         now = self.rt.clock.now()
         self.walk_at, self.deadline = now + self.stand_s, now + self.budget_s
@@ -232,6 +236,15 @@ class _Collector:
         self.turn = 0.0
         self.classified = 0
         self.prev_turn = 0.0
+
+    def on_tick(self, ev) -> None:
+        """A physics fault (tipped over, off the world: server/robot/sim/faults.py) halted the gait:
+        the episode is given up and the robot put down at the next station."""
+        if self.rt.backend.health() == "ok":
+            return
+        self.stats.skipped["episode faulted"] += 1
+        self.next_episode()
+        self.rt.gait.resume()
 
     def command(self) -> tuple[float, float]:
         """The runtime's driver: stand after a placement, then walk with the turn asked for."""
@@ -355,6 +368,7 @@ def collect(
             c.next_episode()
             rt.set_driver(c.command)
             rt.add_cycle_hook(c.on_cycle)
+            rt.add_tick_hook(c.on_tick)
             rt.start()
             asyncio.run(rt.run())
             path = writer.path

@@ -216,3 +216,16 @@ def test_a_model_above_the_minimum_is_accepted_without_confirm_and_cancel_in_rev
     assert w.state is LearningState.CANCELLED and "not loaded" in w.message
     with pytest.raises(LearningError, match="validate: must be a whole number >= 0"):
         plan_from(["asphalt", "grass"], 5, validate=-1)
+
+
+def test_an_interrupted_round_drops_its_cycles_and_asks_to_place_the_robot_again():
+    w = LearningWizard(plan_from(["asphalt", "grass"], cycles=4))
+    w.placed()
+    _collect(w, 2)
+    assert w.interrupt("tipped over: roll 84°") == 2
+    assert w.state is LearningState.PLACE and w.terrain == "asphalt"
+    assert w.collected["asphalt"] == 0 and w.discarded == 2 and w.in_round == 0
+    assert w.message.startswith("round interrupted: tipped over: roll 84°; its 2 cycles are set aside. ")
+    assert w.placed() == 2  # a new round of the same terrain
+    with pytest.raises(LearningError, match="interrupt: only in state collect"):
+        _in_state(LearningState.ASK).interrupt("x")  # a finished round is the user's to keep or repeat

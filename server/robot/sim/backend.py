@@ -6,7 +6,7 @@ runs, except the hand (``place``, ``push``), which the runtime applies between g
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +16,7 @@ from server.resources import MODELS_DIR
 from server.robot.interfaces import Backend, Frame, GroundTruth, ServoBus
 from server.robot.sim.bus import SimServoBus
 from server.robot.sim.camera import SimCamera
+from server.robot.sim.faults import physics_fault
 from server.robot.sim.simulator import SimRobot
 from server.robot.sim.world import World, load_world
 
@@ -49,6 +50,9 @@ class SimBackend:
     world: World
     kind: str = "sim"
     steps_physics: bool = True
+    #: The latched physics fault (server/robot/sim/faults.py), None while all is well; placing clears it.
+    fault: str | None = field(default=None, init=False)
+    _resets_seen: int = field(default=0, init=False)
 
     @classmethod
     def open(
@@ -84,6 +88,18 @@ class SimBackend:
         n = int(round((t - self.sim.time) / ts))
         if n > 0:
             self.sim.advance(n * ts)
+            self._check()
+
+    def _check(self) -> None:
+        """Latch the first physics fault (off the world, tipped over, MuJoCo's reset)."""
+        if self.fault is not None:
+            return
+        resets = self.sim.bad_acceleration_resets()
+        new, self._resets_seen = max(0, resets - self._resets_seen), resets
+        finite = self.sim.state_finite()
+        x, y, _ = self.sim.pose() if finite else (0.0, 0.0, 0.0)
+        roll, pitch = self.sim.roll_pitch() if finite else (0.0, 0.0)
+        self.fault = physics_fault(x, y, roll, pitch, bounds=self.world.bounds, finite=finite, resets=new)
 
     def grab_frame(self, t: float) -> Frame | None:
         """Render the robot's state now (None without a camera or under the ``no_frames`` fault)."""
@@ -99,12 +115,19 @@ class SimBackend:
         return self.sim.pose()
 
     def health(self) -> str:
-        return "ok"
+        """ "stand" while a physics fault is latched (the gait halts on a safe stance), else "ok"."""
+        return "ok" if self.fault is None else "stand"
 
     def faults(self) -> tuple[str, ...]:
+        out = () if self.fault is None else (self.fault,)
         if self.camera is None or self.camera.fault is None:
-            return ()
-        return (f"camera: {self.camera.fault}",)
+            return out
+        return (*out, f"camera: {self.camera.fault}")
+
+    def clear_faults(self) -> None:
+        """Forget a latched physics fault (the next tick finds it again if its cause remains)."""
+        self.fault = None
+        self._resets_seen = self.sim.bad_acceleration_resets()
 
     # -- the hand (SimControls) ----------------------------------------------------------------------
     def check_place(self, x: float, y: float) -> None:
@@ -112,8 +135,10 @@ class SimBackend:
             raise ValueError(f"x, y: ({x}, {y}) is off the map {np.round(self.world.bounds, 2).tolist()}")
 
     def place(self, x: float, y: float, heading_deg: float) -> None:
-        """Put the robot there, standing; the physics clock goes on (the runtime's loops step it to their time)."""
+        """Put the robot there, standing; the physics clock goes on (the runtime's loops step it to their time).
+        A latched physics fault is cleared: the hand has put the robot back on its feet."""
         self.sim.place(x, y, heading_deg, keep_time=True)
+        self.clear_faults()
 
     def push(self, yaw_deg: float) -> None:
         self.sim.push(yaw_deg)

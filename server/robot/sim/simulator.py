@@ -192,6 +192,14 @@ class SimRobot:
         pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
         return float(roll), float(pitch)
 
+    def bad_acceleration_resets(self) -> int:
+        """MuJoCo's count of states it reset for bad accelerations (mjWARN_BADQACC) since the last reset of the data."""
+        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+    def state_finite(self) -> bool:
+        """Is every position and velocity of the state finite?"""
+        return bool(np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+
     def feet_world(self) -> np.ndarray:
         return self.data.geom_xpos[self._foot_geoms].copy()
 

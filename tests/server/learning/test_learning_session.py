@@ -363,3 +363,31 @@ def test_a_verge_offered_on_both_sides_is_walked_on_either():
         (x0, y0), (x1, y1) = curved.polyline[k], curved.polyline[k + 1]
         sides.append(np.sign((x1 - x0) * (y - y0) - (y1 - y0) * (x - x0)))
     assert 5 <= sides.count(1.0) <= 15 and sides.count(1.0) + sides.count(-1.0) == 20
+
+
+def test_a_fault_while_a_round_walks_sets_the_round_aside_and_asks_to_place_the_robot_again(rt, tmp_path):
+    """The robot tips over (or leaves the world) mid-round: the gait halts, the round's cycles are set
+    aside (not deleted), the wizard asks to place it again; placed again, the round starts afresh."""
+    out = tmp_path / "session"
+    rt.start_learning(["asphalt", "grass"], cycles=6, drive="manual", out=out, validate=0)
+    rt.teleop(0.03, 0.0)
+    rt.learning_action("place")
+    rt.learning_action("placed")
+    t_end = rt.clock.now() + 60
+    while rt.learning.wizard.in_round < 2:
+        assert rt.clock.now() < t_end
+        run(rt, 0.5)
+    rt.backend.fault = "tipped over: roll 84°, pitch -5° (limit 60°); place the robot again"  # as _check latches it
+    run(rt, 0.2)
+    v = rt.learning.view()
+    assert v["state"] == "place" and v["collected"] == {"asphalt": 0, "grass": 0} and v["discarded"] >= 2
+    assert v["message"].startswith("round interrupted: tipped over: roll 84°") and "place" in v["message"]
+    assert rt.gait.stage.value == "halt"
+    aside = sorted(out.glob("*.jsonl.discarded"))
+    assert len(aside) == 1 and not list(out.glob("*.jsonl"))
+    assert len(aside[0].read_text().splitlines()) == v["discarded"]  # every cycle written is kept aside
+    rt.learning_action("place")  # the sim's hand: clears the fault
+    rt.learning_action("placed")
+    until(rt, "ask")
+    assert rt.learning.view()["collected"] == {"asphalt": 6, "grass": 0}
+    assert len(list(out.glob("*.jsonl"))) == 1

@@ -278,3 +278,31 @@ def test_a_crossings_session_walks_the_left_border_and_labels_what_the_feet_stan
         # the left verge (gravel) or its border or the road: never the right side's grass
         assert rec.label in {"asphalt", "gravel", "gravel-asphalt"}
     assert {rec.label for rec in ds.records} - {"asphalt"}, "the crossings never reached the verge"
+
+
+def test_an_episode_whose_robot_faults_is_given_up_and_the_collection_goes_on(tmp_path, monkeypatch):
+    """A fault latched mid-episode (here: once, 8 s into the walk, as if the robot tipped over)
+    halts the gait; the collector puts the robot down at the next station and finishes."""
+    import server.robot.sim.backend as backend
+    from server.terrain.collect import collect
+
+    real, fired = backend.physics_fault, []
+
+    def once(x, y, roll, pitch, **kw):
+        if not fired and backend_time[0] > 8.0:
+            fired.append(True)
+            return "tipped over: roll 84°, pitch 0° (limit 60°); place the robot again"
+        return real(x, y, roll, pitch, **kw)
+
+    backend_time = [0.0]
+    original_check = backend.SimBackend._check
+
+    def check(self):
+        backend_time[0] = self.sim.time
+        original_check(self)
+
+    monkeypatch.setattr(backend, "physics_fault", once)
+    monkeypatch.setattr(backend.SimBackend, "_check", check)
+    path, stats = collect(load_world("park-straight"), 6, tmp_path, seed=1, session="x")
+    assert fired and stats.skipped["episode faulted"] == 1
+    assert len(read_dataset(path).records) == 6 == sum(stats.kept.values())
