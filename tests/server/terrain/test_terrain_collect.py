@@ -286,7 +286,7 @@ def test_an_episode_whose_robot_faults_is_given_up_and_the_collection_goes_on(tm
     import server.robot.sim.backend as backend
     from server.terrain.collect import collect
 
-    real, fired = backend.physics_fault, []
+    real, fired = backend.physics_fault, list[bool]()
 
     def once(x, y, roll, pitch, **kw):
         if not fired and backend_time[0] > 8.0:

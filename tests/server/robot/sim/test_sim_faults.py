@@ -51,7 +51,8 @@ def test_a_tipped_robot_halts_the_gait_until_it_is_placed_again() -> None:
         assert rt.backend.health() == "ok" and rt.gait.stage is not Stage.HALT
         _tip(rt)
         asyncio.run(rt.run(seconds=0.2))
-        assert rt.backend.health() == "stand" and rt.gait.stage is Stage.HALT
+        assert rt.backend.health() == "stand"
+        assert rt.gait.stage is Stage.HALT  # type: ignore[comparison-overlap]  # (mypy narrowed it above)
         faults = rt.backend.faults()
         assert len(faults) == 1 and faults[0].startswith("tipped over: roll "), faults
         assert int(faults[0].split("roll ")[1].split("°")[0]) > TIP_DEG  # on its side, not walking a verge
