@@ -20,7 +20,7 @@ class Host:
     def __init__(self) -> None:
         self.settings = Settings()
         self.commands = CommandQueue()
-        self.gait = SimpleNamespace(phase=None, cycle_index=0)
+        self.gait = SimpleNamespace(phase=None, cycle_index=0, resume=lambda: None)
         self.window = SimpleNamespace(clear=lambda: None)
         self.first_cycle = 0
         self.classify_next = True
