@@ -391,3 +391,31 @@ def test_a_fault_while_a_round_walks_sets_the_round_aside_and_asks_to_place_the_
     until(rt, "ask")
     assert rt.learning.view()["collected"] == {"asphalt": 6, "grass": 0}
     assert len(list(out.glob("*.jsonl"))) == 1
+
+
+def test_sim_learn_walks_a_faulted_round_again_from_another_place(tmp_path, monkeypatch):
+    """A round the robot faults in (here: a tip-over reported once, mid-round) is interrupted by
+    the wizard, set aside, listed as faulted, and walked again; the session still ends with every
+    terrain's cycles, none of them from the faulted walk."""
+    import server.robot.sim.backend as backend
+    from server.learning.headless import learn_in_sim
+    from server.learning.session import DISCARDED_SUFFIX
+
+    real, calls = backend.physics_fault, {"n": 0}
+
+    def once(*args, **kwargs):  # the 300th physics check (~3 s into the first round) is a fault
+        calls["n"] += 1
+        if calls["n"] == 300:
+            return "tipped over: roll 90°, pitch 0° (limit 60°); place the robot again"
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(backend, "physics_fault", once)
+    out = tmp_path / "s"
+    view = learn_in_sim("park-straight", ["asphalt", "grass"], out, cycles=5, drive="manual", seed=2, validate=0)
+    faulted = [r for r in view["rounds"] if "faulted" in r]
+    assert len(faulted) == 1 and faulted[0]["terrain"] == "asphalt", view["rounds"]
+    assert faulted[0]["faulted"].startswith("round interrupted: tipped over: roll 90°")
+    walked = [(r["terrain"], r["cycles"]) for r in view["rounds"] if "faulted" not in r]
+    assert walked == [("asphalt", 5), ("grass", 5)]
+    assert view["state"] == "done" and view["collected"] == {"asphalt": 5, "grass": 5}, view["message"]
+    assert len(list(out.glob(f"*{DISCARDED_SUFFIX}"))) == 1  # the faulted round's file, set aside
