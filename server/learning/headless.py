@@ -12,8 +12,8 @@ ground truth puts on the terrain named, and the validation accuracy with the cho
 ``repeat_below``: as a person reading the round's message would, ``repeat`` a round of which fewer
 than this fraction of cycles were on the terrain by ground truth (at most ``max_repeats`` times).
 A round the wizard interrupts because the robot faulted (walked off the world, tipped over:
-server/robot/sim/faults.py) is listed with ``faulted`` and walked again from another place, within
-the same ``max_repeats``.
+server/robot/sim/faults.py) is listed as repeated, with ``faulted`` (the wizard's message), and
+walked again from another place, within the same ``max_repeats``.
 """
 
 from __future__ import annotations
@@ -86,15 +86,19 @@ def learn_in_sim(
                                     f"sim learn: {terrain}: no {want} classified cycles in {round_limit_s:.0f} s"
                                 )
                             run(2.0)
+                        on, n = session.truth
                         if session.wizard.state.value == "place":  # interrupted: the robot faulted
                             per_round.append(
-                                {"phase": phase, "terrain": terrain, "round": r + 1, "faulted": session.wizard.message}
-                            )
+                                {
+                                    "phase": phase, "terrain": terrain, "round": r + 1, "cycles": n,
+                                    "on_terrain_by_ground_truth": on, "repeated": True,
+                                    "faulted": session.wizard.message,
+                                }
+                            )  # fmt: skip
                             if attempt < max_repeats:
                                 continue  # set aside by the wizard: place it again
                             raise ValueError(f"sim learn: {terrain}: {max_repeats + 1} tries faulted, the last: "
                                              f"{session.wizard.message}")  # fmt: skip
-                        on, n = session.truth
                         bad = repeat_below is not None and n and on < repeat_below * n and attempt < max_repeats
                         per_round.append(
                             {

@@ -182,8 +182,9 @@ def terrain_model_rows(o: dict) -> list[Row]:
 
 
 def learn_rows(o: dict) -> list[Row]:
-    rounds = [r for r in o.get("rounds", []) if r.get("phase") != "validate"]
-    walk = [r for r in o.get("rounds", []) if r.get("phase") == "validate"]
+    kept = [r for r in o.get("rounds", []) if not r.get("repeated")]  # a repeated or faulted try is set aside
+    rounds = [r for r in kept if r.get("phase") != "validate"]
+    walk = [r for r in kept if r.get("phase") == "validate"]
     n = sum(r["cycles"] for r in rounds)
     on = sum(r["on_terrain_by_ground_truth"] for r in rounds)
     acc = o.get("result", {}).get("cv_accuracy")

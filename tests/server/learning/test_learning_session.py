@@ -403,9 +403,9 @@ def test_sim_learn_walks_a_faulted_round_again_from_another_place(tmp_path, monk
 
     real, calls = backend.physics_fault, {"n": 0}
 
-    def once(*args, **kwargs):  # the 300th physics check (~3 s into the first round) is a fault
+    def once(*args, **kwargs):  # the 500th physics check (two cycles into the first round) is a fault
         calls["n"] += 1
-        if calls["n"] == 300:
+        if calls["n"] == 500:
             return "tipped over: roll 90°, pitch 0° (limit 60°); place the robot again"
         return real(*args, **kwargs)
 
@@ -415,6 +415,7 @@ def test_sim_learn_walks_a_faulted_round_again_from_another_place(tmp_path, monk
     faulted = [r for r in view["rounds"] if "faulted" in r]
     assert len(faulted) == 1 and faulted[0]["terrain"] == "asphalt", view["rounds"]
     assert faulted[0]["faulted"].startswith("round interrupted: tipped over: roll 90°")
+    assert faulted[0]["repeated"] and 0 < faulted[0]["cycles"] < 5  # it had walked, then was set aside
     walked = [(r["terrain"], r["cycles"]) for r in view["rounds"] if "faulted" not in r]
     assert walked == [("asphalt", 5), ("grass", 5)]
     assert view["state"] == "done" and view["collected"] == {"asphalt": 5, "grass": 5}, view["message"]

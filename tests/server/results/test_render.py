@@ -206,3 +206,32 @@ def test_a_browsers_error_is_said_in_the_serve_long_row():
     missed = {"pages": ["u"], "screenshot": None, "screenshot_error": "Timeout 120000ms exceeded."}
     ((_, shot, _),) = serve_long_rows({**out, "browsers": missed})
     assert shot.startswith("the rerun viewer's screenshot was not taken (Timeout 120000ms exceeded.); **139 of 139**")
+
+
+def test_the_learn_row_counts_the_kept_rounds_only():
+    """A round repeated (by ground truth) or faulted (the robot tipped over) was set aside: the row
+    counts the terrains and cycles the model was trained on, not the tries."""
+    from server.results.rows import learn_rows
+
+    def rnd(phase, terrain, cycles, on, **extra):
+        return {"phase": phase, "terrain": terrain, "round": 1, "cycles": cycles,
+                "on_terrain_by_ground_truth": on, "repeated": False, **extra}  # fmt: skip
+
+    out = {
+        "world": "lab", "seed": 6, "wall_s": 262.4, "validation_accuracy": 0.925, "svm_gamma": 0.001,
+        "svm_c": 1.0, "result": {"cv_accuracy": 0.95},
+        "rounds": [
+            rnd("train", "wood", 30, 30),
+            rnd("train", "pillows", 8, 8, repeated=True, faulted="round interrupted: world: the robot left"),
+            rnd("train", "pillows", 30, 30),
+            rnd("train", "pillows-wood", 30, 9, repeated=True),
+            rnd("train", "pillows-wood", 30, 27),
+            rnd("validate", "wood", 10, 10),
+            rnd("validate", "pillows", 10, 2, repeated=True),
+            rnd("validate", "pillows", 10, 10),
+        ],
+    }  # fmt: skip
+    ((what, figure, _),) = learn_rows(out)
+    assert "3 terrains x 30 cycles (lab, seed 6)" in what
+    assert figure.startswith("262 s wall; 87 of 90 cycles on their terrain; CV 95.0 %")
+    assert "validation walk (20 cycles with turning steps) 92.5 %" in figure
