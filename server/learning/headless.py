@@ -97,7 +97,7 @@ def learn_in_sim(
                             )  # fmt: skip
                             if attempt < max_repeats:
                                 continue  # set aside by the wizard: place it again
-                            raise ValueError(f"sim learn: {terrain}: {max_repeats + 1} tries faulted, the last: "
+                            raise ValueError(f"sim learn: {terrain}: the last of {max_repeats + 1} tries faulted: "
                                              f"{session.wizard.message}")  # fmt: skip
                         bad = repeat_below is not None and n and on < repeat_below * n and attempt < max_repeats
                         per_round.append(

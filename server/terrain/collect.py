@@ -88,7 +88,6 @@ import numpy as np
 
 from perception.terrain.classes import ClassMap, TerrainClass
 from server.config.settings import Settings
-from server.robot.sim.backend import simulated
 from server.robot.sim.truth import CycleTruth
 from server.robot.sim.world import sub_terrain_label
 from server.terrain.stations import CROSSINGS, STATIONS, check_stations, draw_station, station_pose
@@ -225,9 +224,8 @@ class _Collector:
         self.placed = station_pose(self.world, self.station)
         # In the gait loop, between a tick and the physics step (lockstep): the robot is put down
         # here, keeping the physics clock (Runtime.place restarts it at 0; the clock would replay it).
-        simulated(self.rt.backend)  # TypeError on the real robot
         controls = self.rt.backend.sim_controls
-        assert controls is not None
+        assert controls is not None  # collect() runs the simulated robot only
         controls.place(*self.placed)  # between two ticks, keeping the clock; clears a physics fault
         self.stats.episodes += 1
         now = self.rt.clock.now()
