@@ -98,6 +98,22 @@ def browser():
         b.close()
 
 
+def _running(rest: str, timeout: float, what: str) -> dict:
+    """The status once the gait walks, else AssertionError naming why it does not (mode, the bus's
+    health, the faults, the last events): a latched fault keeps a started robot standing."""
+    last: dict = {}
+
+    def walking() -> dict | None:
+        last.update(_get(f"{rest}/api/status"))
+        return dict(last) if last["running"] else None
+
+    try:
+        return _wait(walking, timeout, what)
+    except AssertionError:
+        why = {k: last.get(k) for k in ("t", "mode", "bus_health", "faults", "pose", "loops", "events")}
+        raise AssertionError(f"timed out waiting for {what}: {why}") from None
+
+
 def _camera_src(page) -> str | None:
     return page.evaluate(
         """() => { const im = Array.from(document.querySelectorAll('img')).find(i => i.naturalWidth >= 200
@@ -129,7 +145,7 @@ def test_dashboard_camera_updates_and_start_starts(service, browser):
         _wait(lambda: (s := _camera_src(page)) and s != first, 60, "a new camera image")
         assert not _get(f"{rest}/api/status")["running"]
         page.get_by_role("button", name="Start").click(timeout=30_000)
-        st = _wait(lambda: (s := _get(f"{rest}/api/status"))["running"] and s, 30, "running after Start")
+        st = _running(rest, 30, "running after Start")
         assert st["mode"] == "autonomous"
         # The track, coloured by the predicted terrain, as a person sees it in the 3D view: On blue on
         # the road. On a loaded machine (the suite runs on both cores) the live classifier calls many
@@ -237,7 +253,7 @@ def test_buttons_are_enabled_only_when_they_can_act(service, browser):
         # The commands go by REST: what is tested is what the page enables (a click under a heavy load
         # can time out in Chromium, on main too; the click itself is test_dashboard_camera_updates...).
         _post(f"{rest}/api/start")
-        _wait(lambda: _get(f"{rest}/api/status")["running"], 60, "running after start")
+        _running(rest, 60, "running after start")
         _wait(lambda: not _enabled(page, "Start") and _enabled(page, "Stop"), 30, "walking: Start off, Stop on")
         _post(f"{rest}/api/stop")
         _wait(lambda: _enabled(page, "Start") and not _enabled(page, "Stop"), 30, "stopped: Start on, Stop off")
@@ -278,8 +294,11 @@ def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, bro
     twice the longest gap of the same page walking undisturbed (a loaded machine). With the bug back
     the gaps were 1.40 and 1.56 s (1dbee8e); 0.5 s failed once under the suite's own load (-n 2)."""
     rest = service["rest"]
+    # On the road's start: the earlier tests leave the robot where the wizard's rounds took it, and a
+    # physics fault latched there (server/robot/sim/faults.py) would keep it standing; placing clears it.
+    _post(f"{rest}/api/sim/place", {"x": 0.0, "y": 0.0, "heading_deg": 0.0})
     _post(f"{rest}/api/start")
-    _wait(lambda: _get(f"{rest}/api/status")["running"], 30, "walking")
+    _running(rest, 30, "walking")
     page = browser.new_page()
     page.add_init_script(
         """(() => { const W = window.WebSocket; window.__arrivals = [];
