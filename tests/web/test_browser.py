@@ -114,6 +114,20 @@ def _running(rest: str, timeout: float, what: str) -> dict:
         raise AssertionError(f"timed out waiting for {what}: {why}") from None
 
 
+def _quiet(rest: str, seconds: float = 1.0, timeout: float = 15.0) -> None:
+    """Return once the service has logged nothing new for ``seconds`` (the commands a closed page
+    sent on its way out have landed), else AssertionError."""
+    before = _get(f"{rest}/api/status")["events"]
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        time.sleep(seconds)
+        now = _get(f"{rest}/api/status")["events"]
+        if now == before:
+            return
+        before = now
+    raise AssertionError(f"the service kept logging for {timeout:.0f} s: {before[-3:]}")
+
+
 def _camera_src(page) -> str | None:
     return page.evaluate(
         """() => { const im = Array.from(document.querySelectorAll('img')).find(i => i.naturalWidth >= 200
@@ -294,8 +308,11 @@ def test_push_and_place_while_walking_keep_the_teleop_page_updating(service, bro
     twice the longest gap of the same page walking undisturbed (a loaded machine). With the bug back
     the gaps were 1.40 and 1.56 s (1dbee8e); 0.5 s failed once under the suite's own load (-n 2)."""
     rest = service["rest"]
-    # On the road's start: the earlier tests leave the robot where the wizard's rounds took it, and a
-    # physics fault latched there (server/robot/sim/faults.py) would keep it standing; placing clears it.
+    # The teleop page the test before closed says goodbye with a stop (on hiding, and by a beacon on
+    # pagehide: web/static/teleop.js) that could land after this start: CI's failure, its events
+    # "placed, start, stop" in one tick. So let those land first; then on the road's start, wherever
+    # the earlier tests left the robot (placing also clears a latched physics fault).
+    _quiet(rest)
     _post(f"{rest}/api/sim/place", {"x": 0.0, "y": 0.0, "heading_deg": 0.0})
     _post(f"{rest}/api/start")
     _running(rest, 30, "walking")
